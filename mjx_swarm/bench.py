@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import time
+import tomllib
 from pathlib import Path
 
 import jax
@@ -29,12 +30,14 @@ def _scenario(n_robots: int, **kw) -> config.Scenario:
   return config.make(n_robots=n_robots, timeout_s=1e5, **{**extra, **kw})
 
 
-def bench_mjx(n_robots: int, batch: int, steps: int, **kw) -> dict:
+def bench_mjx(n_robots: int, batch: int, steps: int, unroll: bool | None = None,
+              **kw) -> dict:
   """Times ``steps`` control steps of ``batch`` arenas on the default JAX device."""
   s = _scenario(n_robots, **kw)
   prep = rollout.prepare([s] * batch, [rollout.trial_seed(0, 0, i) for i in range(batch)])
   model, axes, p, state = rollout.mjx_setup(prep)
-  chunk = rollout.make_mjx_chunk(prep.static, axes, steps, 0)
+  unroll = rollout.unroll_default() if unroll is None else unroll
+  chunk = rollout.make_mjx_chunk(prep.static, axes, steps, 0, unroll=unroll)
   t0 = time.perf_counter()
   compiled = chunk.lower(model, p, state).compile()
   compile_s = time.perf_counter() - t0
@@ -46,7 +49,8 @@ def bench_mjx(n_robots: int, batch: int, steps: int, **kw) -> dict:
   wall = time.perf_counter() - t0
   mem = jax.devices()[0].memory_stats() or {}
   n_phys = batch * steps * s.substeps
-  return dict(backend="mjx", device=jax.devices()[0].device_kind, n_robots=n_robots,
+  return dict(backend="mjx-unrolled" if unroll else "mjx",
+              device=jax.devices()[0].device_kind, n_robots=n_robots,
               batch=batch, steps=steps, substeps=s.substeps, wall_s=wall, compile_s=compile_s,
               arena_steps_per_s=n_phys / wall, robot_steps_per_s=n_phys * n_robots / wall,
               sim_s_per_wall_s=batch * steps * s.substeps * s.dt_s / wall,
@@ -79,6 +83,39 @@ def bench_mujoco(n_robots: int, batch: int, steps: int, physics_only: bool = Fal
               diverged=int(np.asarray(st.carry.m.diverged).sum()))
 
 
+def ceilings(reps: int = 20) -> dict:
+  """The device's measured arithmetic and memory ceilings (METHOD.md): float32 FLOP/s of a large
+  matrix product at full float32 precision, and bytes/s (read + write) of a device-to-device copy.
+  Medians of ``reps`` timed runs after a warm-up, on random (not zero) inputs."""
+  import jax.numpy as jnp
+
+  def median_time(f, *args):
+    jax.block_until_ready(f(*args))
+    ts = []
+    for _ in range(reps):
+      t0 = time.perf_counter()
+      jax.block_until_ready(f(*args))
+      ts.append(time.perf_counter() - t0)
+    return float(np.median(ts))
+
+  n = 8192 if jax.default_backend() != "cpu" else 1024
+  k1, k2 = jax.random.split(jax.random.PRNGKey(0))
+  a = jax.random.normal(k1, (n, n), jnp.float32)
+  b = jax.random.normal(k2, (n, n), jnp.float32)
+  mm = jax.jit(lambda a, b: jnp.dot(a, b, precision=jax.lax.Precision.HIGHEST))
+  flops = 2 * n**3 / median_time(mm, a, b)
+  m = (2**28 if jax.default_backend() != "cpu" else 2**22)  # floats: 1 GiB on a GPU
+  x = jax.random.normal(k1, (m,), jnp.float32)
+  cp = jax.jit(lambda x: x * 1.0000001)  # one read and one write per element
+  bw = 2 * 4 * m / median_time(cp, x)
+  return dict(device=jax.devices()[0].device_kind, matmul_f32_flop_per_s=flops,
+              copy_bytes_per_s=bw, matmul_n=n, copy_floats=m)
+
+
+def _unroll_choices(choice: str) -> list[bool | None]:
+  return {"auto": [None], "unrolled": [True], "stock": [False], "both": [False, True]}[choice]
+
+
 def _ints(text: str) -> list[int]:
   return [int(x) for x in text.split(",") if x]
 
@@ -91,11 +128,29 @@ def register(sub) -> None:
   p.add_argument("--cpu-batch", type=int, default=64, help="arenas of the CPU baseline")
   p.add_argument("--no-mjx", action="store_true", help="only the CPU baseline")
   p.add_argument("--no-baseline", action="store_true", help="only MJX")
+  p.add_argument("--solver-loops", choices=("auto", "unrolled", "stock", "both"), default="auto",
+                 help="MJX solver loops: unrolled (default on accelerators) or MJX's own")
+  p.add_argument("--ceilings", action="store_true",
+                 help="also measure the device's matmul FLOP/s and copy bandwidth")
+  p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
+                 help="scenario variable for every case (repeatable), e.g. mjx_contacts=400")
   p.add_argument("--out", type=Path, default=Path("runs/bench"))
   p.set_defaults(func=cmd_bench)
 
 
+def _overrides(items: list[str]) -> dict:
+  out = {}
+  for item in items:
+    name, sep, value = item.partition("=")
+    if not sep:
+      raise config.ScenarioError(f"--set: expected NAME=VALUE, got {item!r}")
+    out[name] = tomllib.loads(f"v = {value}")["v"] if value else value
+  return out
+
+
 def cmd_bench(args) -> int:
+  kw = _overrides(args.overrides)
+  config.make(**kw)  # bad names or values fail here, before any compile
   args.out.mkdir(parents=True, exist_ok=True)
   rows = []
   hdr = (f"{'backend':<16}{'robots':>7}{'batch':>8}{'arena-steps/s':>15}{'robot-steps/s':>15}"
@@ -111,14 +166,21 @@ def cmd_bench(args) -> int:
     (args.out / "bench.json").write_text(json.dumps(
         {"rows": rows, "provenance": api.provenance()}, indent=2, default=str))
 
+  ceil = None
+  if args.ceilings:
+    ceil = ceilings()
+    print(f"ceilings on {ceil['device']}: {ceil['matmul_f32_flop_per_s'] / 1e12:.1f} TFLOP/s "
+          f"float32 matmul, {ceil['copy_bytes_per_s'] / 1e9:.0f} GB/s copy", flush=True)
+    (args.out / "ceilings.json").write_text(json.dumps(ceil, indent=2))
   for n in args.robots:
     if not args.no_baseline:
-      show(bench_mujoco(n, args.cpu_batch, args.steps, physics_only=True))
-      show(bench_mujoco(n, args.cpu_batch, args.steps))
+      show(bench_mujoco(n, args.cpu_batch, args.steps, physics_only=True, **kw))
+      show(bench_mujoco(n, args.cpu_batch, args.steps, **kw))
     if not args.no_mjx:
       for b in args.batch:
-        try:
-          show(bench_mjx(n, b, args.steps))
-        except Exception as e:  # out of memory at the largest batches: report and go on
-          print(f"mjx robots={n} batch={b}: {type(e).__name__}: {str(e)[:200]}", flush=True)
+        for unroll in _unroll_choices(args.solver_loops):
+          try:
+            show(bench_mjx(n, b, args.steps, unroll=unroll, **kw))
+          except Exception as e:  # out of memory at the largest batches: report and go on
+            print(f"mjx robots={n} batch={b}: {type(e).__name__}: {str(e)[:200]}", flush=True)
   return 0

@@ -115,6 +115,12 @@ def cmd_run(args) -> int:
   return 0
 
 
+def _missing(package: str) -> int:
+  print(f"mjx-swarm: this command needs the package {package!r}; "
+        "install the project with `pip install -e .`", file=sys.stderr)
+  return 2
+
+
 def build_parser() -> argparse.ArgumentParser:
   parser = argparse.ArgumentParser(
       prog="mjx-swarm", description="Occlusion-based cooperative transport by robot swarms, "
@@ -124,8 +130,12 @@ def build_parser() -> argparse.ArgumentParser:
     try:
       mod = importlib.import_module(name)
     except ModuleNotFoundError as e:
-      if e.name != name:
-        raise
+      if e.name == name:
+        continue
+      # A subcommand whose optional dependency is missing (say, the UI's web server on a GPU
+      # node) must not take the other subcommands down with it.
+      stub = sub.add_parser(name.rsplit(".", 1)[-1], help=f"unavailable: needs {e.name}")
+      stub.set_defaults(func=lambda _args, missing=e.name: _missing(missing))
       continue
     mod.register(sub)
   return parser

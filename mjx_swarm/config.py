@@ -123,6 +123,11 @@ class Scenario:
                              "controller period; physics substeps = control_dt / dt")
   robot_collisions: bool = _var(True, "", doc="robots collide with each other in the solver",
                                 kind="static")
+  mjx_contacts: int = _var(0, "contacts", 0, 5000,
+                           "MJX only: the closest this many contact candidates enter the solver "
+                           "each physics step (0: 2 x robot slots + 8). The C engine always uses "
+                           "every touching contact; a step that fills the budget is counted in "
+                           "the contact_overflow_steps column", kind="static")
 
   def __post_init__(self):
     if self.object_vertices is not None:  # canonical hashable form

@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_swarm import config, shapes
+from mjx_swarm import config, scene, shapes
 
 RAY_ANGLES = (-0.4, 0.0, 0.4)  # [rad] front obstacle sensor rays, from the heading
 
@@ -28,6 +28,7 @@ class Static:
   controller: str
   substeps: int  # physics steps per control step
   robot_collisions: bool
+  contact_budget: int  # MJX contacts per step (scene.contact_budget)
 
   @property
   def is_circle(self) -> bool:
@@ -72,7 +73,8 @@ def static_of(s: config.Scenario, n_slots: int) -> Static:
       shapes.unit_polygon(s.object_shape, s.object_aspect, s.object_vertices))
   return Static(n_slots=n_slots, object_shape=s.object_shape, n_verts=n_verts,
                 controller=s.controller, substeps=s.substeps,
-                robot_collisions=s.robot_collisions)
+                robot_collisions=s.robot_collisions,
+                contact_budget=scene.contact_budget(s, n_slots))
 
 
 def params_of(s: config.Scenario) -> Params:

@@ -35,6 +35,7 @@ class Carry:
 
   cs: controller.ControllerState
   m: metrics.Metrics
+  overflow: jax.Array  # () int32, control steps whose last physics step filled the contact budget
 
 
 def split_qpos(qpos: jax.Array, n_slots: int):
@@ -64,7 +65,7 @@ def control_step(p: params_lib.Params, static: params_lib.Static, carry: Carry,
   live = ~m.done
   ctrl = jnp.stack([v, jnp.zeros_like(v), w], axis=1).reshape(-1) * live
   cs = jax.tree_util.tree_map(lambda new, old: jnp.where(live, new, old), cs, carry.cs)
-  return ctrl, Carry(cs=cs, m=m)
+  return ctrl, Carry(cs=cs, m=m, overflow=carry.overflow)
 
 
 def record_frame(static: params_lib.Static, carry: Carry, qpos: jax.Array):
@@ -139,7 +140,8 @@ def prepare(scenarios: Sequence[config.Scenario], seeds: Sequence[int],
 def _init_carry(prep: Prepared, static: params_lib.Static) -> Carry:
   def one(key, qpos):
     _, obj, _ = split_qpos(qpos, static.n_slots)
-    return Carry(cs=controller.init_state(static.n_slots, key), m=metrics.init(obj))
+    return Carry(cs=controller.init_state(static.n_slots, key), m=metrics.init(obj),
+                 overflow=jnp.array(0, jnp.int32))
   return jax.vmap(one)(jnp.asarray(prep.keys), jnp.asarray(prep.qpos0, jnp.float32))
 
 
@@ -164,6 +166,7 @@ def run(prep: Prepared, *, backend: str = "auto", record_every: int = 0,
 
 def _finish(prep, carry, frames, compile_s, t0, backend):
   table = metrics.to_table(carry.m, prep.params)
+  table["contact_overflow_steps"] = np.asarray(carry.overflow).astype(np.int64)
   rec = None
   if frames:
     rec = {k: np.stack([f[k] for f in frames]) for k in frames[0]}
@@ -313,16 +316,27 @@ def mjx_setup(prep: Prepared):
   return model, axes, params_lib.to_device(prep.params), (data, _init_carry(prep, prep.static))
 
 
+def unroll_default() -> bool:
+  """Unroll the solver's loops on accelerators (launch latency), not on CPUs (compile time)."""
+  return jax.default_backend() != "cpu"
+
+
 def make_mjx_chunk(static: params_lib.Static, model_axes, n_steps: int, record_every: int,
-                   mesh=None):
+                   mesh=None, unroll: bool | None = None):
   """A jitted function advancing every arena by ``n_steps`` control steps.
 
   With a ``mesh`` (a 1-D ``jax.sharding.Mesh`` with axis "arena"), the arena axis of the params,
   the state, the per-arena model leaves (in_axes 0) and the recorded frames is sharded over the
   mesh's devices, and the shared model leaves are replicated. Arenas never talk to each other,
   so the partitioned program needs no communication.
+
+  ``unroll`` (default: on accelerators) traces ``mjx.step`` with the solver's loops unrolled
+  (``mjx_swarm.unrolled``): the same function, fewer launches per physics step.
   """
   from mujoco import mjx
+
+  from mjx_swarm import unrolled
+  unroll = unroll_default() if unroll is None else unroll
 
   def arena_step(model, p, state):
     data, carry = state
@@ -330,6 +344,10 @@ def make_mjx_chunk(static: params_lib.Static, model_axes, n_steps: int, record_e
     stepped = jax.lax.fori_loop(0, static.substeps, lambda _, d: mjx.step(model, d),
                                 data.replace(ctrl=u))
     data = jax.tree_util.tree_map(lambda a, b: jnp.where(carry.m.done, a, b), data, stepped)
+    # Every one of the budget's contacts touching: more may have touched and been dropped.
+    dist = stepped._impl.contact.dist
+    full = (dist.shape[0] >= static.contact_budget) & jnp.all(dist < 0) & ~carry.m.done
+    carry = dataclasses.replace(carry, overflow=carry.overflow + full.astype(jnp.int32))
     return data, carry
 
   batched = jax.vmap(arena_step, in_axes=(model_axes, 0, 0))
@@ -339,7 +357,8 @@ def make_mjx_chunk(static: params_lib.Static, model_axes, n_steps: int, record_e
     def body(state, k):
       out = frame(state[1], state[0].qpos) if record_every else None
       return batched(model, p, state), out
-    return jax.lax.scan(body, state, jnp.arange(n_steps))
+    with unrolled.solver(unroll):
+      return jax.lax.scan(body, state, jnp.arange(n_steps))
 
   if mesh is None:
     return jax.jit(chunk, donate_argnums=(2,))

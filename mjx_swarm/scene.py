@@ -12,8 +12,16 @@ Physical model (the README's "Physics" section explains each choice):
 - Walls are four planes. The goal is not a collider: it is sensed, and success is geometric.
 - The solver runs a fixed number of iterations (tolerance 0): its stopping test scales with nv,
   so otherwise padding a batch with parked robot slots would change the active arenas' physics.
+  Newton with 8 iterations and 12 line-search steps holds a push of 0.9 mu m g to under 0.3 mm
+  of creep in 2 s, as 12 and 20 did, and MJX and the C engine then agree to 0.4 mm over 30
+  pushing steps (4 iterations: 1.4 mm). BENCHMARKS.md has the measurements.
 - Contacts are explicit ``<pair>``s, chosen on purpose: robot-object, robot-wall, object-floor,
   object-wall and, unless ``robot_collisions`` is off, robot-robot. Nothing else is evaluated.
+- MJX evaluates every candidate pair and, without a limit, hands all of them to a dense solver
+  (305 contacts, 915 constraint rows at 20 robots). The model's ``max_contact_points`` numeric
+  (``contact_budget``) keeps the closest K each step. MuJoCo's C engine ignores it and solves
+  every touching contact, so the two backends agree while fewer than K contacts touch; the
+  rollout counts the steps at which all K were touching (``contact_overflow_steps``).
 - Unused robot slots (padding for a robot-count sweep) are parked below the floor on a grid inside
   the walls: they touch nothing, and sensing and metrics mask them out.
 """
@@ -141,6 +149,16 @@ def initial_qpos(s: config.Scenario, n_slots: int, rng: np.random.Generator) -> 
   return np.concatenate([robots.reshape(-1), obj])
 
 
+SOLVER_ITERATIONS = 8  # Newton iterations per step (fixed: tolerance 0)
+LS_ITERATIONS = 12  # line-search steps per Newton iteration
+CONTACT_BUDGET_MARGIN = 8  # contacts beyond two per robot slot (floor, walls)
+
+
+def contact_budget(s: config.Scenario, n_slots: int) -> int:
+  """How many contacts MJX passes to its solver per step (the closest ones)."""
+  return s.mjx_contacts or 2 * n_slots + CONTACT_BUDGET_MARGIN
+
+
 def _fmt(*xs) -> str:
   return " ".join(f"{float(x):.9g}" for x in xs)
 
@@ -204,8 +222,10 @@ def build_xml(s: config.Scenario, n_slots: int) -> str:
   return f"""<mujoco model="mjx_swarm_arena">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{s.dt_s:.9g}" integrator="Euler" cone="elliptic" impratio="10"
-          solver="Newton" iterations="12" ls_iterations="20" tolerance="0"/>
+          solver="Newton" iterations="{SOLVER_ITERATIONS}" ls_iterations="{LS_ITERATIONS}"
+          tolerance="0"/>
   <default><geom contype="0" conaffinity="0"/></default>
+  <custom><numeric name="max_contact_points" data="{contact_budget(s, n_slots)}"/></custom>
   {assets}
   <worldbody>
     <geom name="floor" type="plane" size="0 0 1" rgba="0.9 0.9 0.9 1"/>

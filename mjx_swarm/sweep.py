@@ -695,7 +695,7 @@ def run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv:
 
 
 def _now() -> str:
-  return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+  return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
 
 
 def _finish(sweep, out, backend, fp, resolved, sessions, csv, ran, reused, wall_s,

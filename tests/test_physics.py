@@ -180,3 +180,31 @@ def test_parked_slots_touch_nothing():
     np.testing.assert_allclose(d.qpos[3 * 20:3 * slots], scene.initial_qpos(
         s, slots, np.random.default_rng(0))[3 * 20:3 * slots], atol=1e-9)
   assert counts[0] == counts[1]
+
+
+def test_unrolled_solver_computes_what_mjx_step_computes():
+  """The GPU path's unrolled Newton loops give MJX's own step to float32 rounding."""
+  from mujoco import mjx
+
+  from mjx_swarm import unrolled
+  if not unrolled.active():
+    pytest.skip(f"unrolled solver not checked for mujoco-mjx {unrolled._mjx_version()}")
+  s = config.make(n_robots=2, arena_width_m=1.6, arena_height_m=1.2, goal_distance_m=0.9,
+                  object_size_m=0.3, init_x_min_m=-0.75, init_x_max_m=-0.5,
+                  init_y_min_m=-0.5, init_y_max_m=0.5)
+  m = scene.build_model(s, 2)
+  d = mujoco.MjData(m)
+  d.qpos[:] = scene.initial_qpos(s, 2, np.random.default_rng(3))
+  d.qpos[0] = s.object_start[0] - s.object_radius_m - s.robot_radius_m - 0.005  # pushing
+  d.qpos[1:3] = [0.02, 0.0]
+  d.ctrl[:] = [0.12, 0.0, 0.3, 0.1, 0.0, -0.5]
+  mx, dx = mjx.put_model(m), mjx.put_data(m, d)
+
+  def steps(dx):
+    return jax.lax.fori_loop(0, 20, lambda _, x: mjx.step(mx, x), dx)
+  stock = jax.jit(steps)(dx)
+  with unrolled.solver():
+    fast = jax.jit(steps).lower(dx).compile()(dx)
+  assert np.abs(np.asarray(stock._impl.efc_force)).max() > 1e-3  # contacts carry force
+  np.testing.assert_allclose(np.asarray(fast.qpos), np.asarray(stock.qpos), atol=2e-6)
+  np.testing.assert_allclose(np.asarray(fast.qvel), np.asarray(stock.qvel), atol=2e-5)
