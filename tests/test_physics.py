@@ -1,13 +1,20 @@
 """Physics against hand-derived results and between MJX and CPU MuJoCo."""
 
 import math
+from pathlib import Path
 
 import jax
 import mujoco
 import numpy as np
+import pandas as pd
 import pytest
 
-from mjx_swarm import config, scene, shapes
+from mjx_swarm import config, scene, shapes, sweep
+
+ROOT = Path(__file__).parents[1]
+TABLE1_REAL = ROOT / "analysis" / "reference" / "chen2015_table1_real.csv"
+MOVED_M = 0.005  # an object "moves" if a steady push carries it more than 5 mm ...
+PUSH_S = 2.0  # ... within 2 s
 
 
 def _settled(s, n_slots=1):
@@ -180,3 +187,52 @@ def test_parked_slots_touch_nothing():
     np.testing.assert_allclose(d.qpos[3 * 20:3 * slots], scene.initial_qpos(
         s, slots, np.random.default_rng(0))[3 * 20:3 * slots], atol=1e-9)
   assert counts[0] == counts[1]
+
+
+def _table1_points():
+  """(Table I row, scenario) for each point of sweeps/table1.toml, matched by shape."""
+  real = pd.read_csv(TABLE1_REAL, comment="#").set_index("shape")
+  points = sweep.load(ROOT / "sweeps" / "table1.toml", trials=1).points
+  assert sorted(p.scenario.object_shape for p in points) == sorted(real.index)
+  return [(real.loc[p.scenario.object_shape], p.scenario) for p in points]
+
+
+def _displacement(m, d0, force, angle):
+  """How far a steady horizontal push at the object's centre of mass carries it in PUSH_S."""
+  obj = m.body("object").id
+  d = mujoco.MjData(m)
+  d.qpos[:], d.qvel[:] = d0.qpos, d0.qvel
+  mujoco.mj_forward(m, d)
+  p0 = d.xpos[obj, :2].copy()
+  d.xfrc_applied[obj, :2] = force * math.cos(angle), force * math.sin(angle)
+  for _ in range(round(PUSH_S / m.opt.timestep)):
+    mujoco.mj_step(m, d)
+  return float(np.linalg.norm(d.xpos[obj, :2] - p0))
+
+
+@pytest.mark.parametrize("angle", [0.0, 2.0])
+def test_table1_smallest_moving_push_equals_the_tables_pushing_force(angle):
+  """Bisect the smallest steady push that moves each Table I object; it is Table I's force.
+
+  The objects are the points of sweeps/table1.toml, whose mass (density x footprint area) and
+  height must be the table's. "Moves" means more than 5 mm in 2 s. The floor friction is one
+  number for all three objects (object_friction = 0.34 ~ F / (m g) of the table), so this checks
+  that the table's three forces follow from one Coulomb coefficient within 10%, and that the
+  solver's static friction holds the object up to mu m g and no further.
+  """
+  for row, s in _table1_points():
+    s = s.replace(n_robots=1)
+    m, d0 = _settled(s)
+    obj = m.body("object").id
+    assert m.body_mass[obj] == pytest.approx(row["mass_g"] / 1000, rel=1e-9), row.name
+    assert s.object_height_m == pytest.approx(row["height_cm"] / 100, rel=1e-9), row.name
+    lo, hi = 0.0, 2 * row["push_force_N"]
+    assert _displacement(m, d0, hi, angle) > MOVED_M
+    for _ in range(10):  # to 0.2% of 2 F_table
+      mid = 0.5 * (lo + hi)
+      lo, hi = (lo, mid) if _displacement(m, d0, mid, angle) > MOVED_M else (mid, hi)
+    threshold = 0.5 * (lo + hi)
+    assert threshold == pytest.approx(row["push_force_N"], rel=0.10), row.name
+    # And the threshold is the Coulomb one, mu m g, to the bisection's resolution.
+    mu_mg = s.object_friction * m.body_mass[obj] * -m.opt.gravity[2]
+    assert abs(threshold - mu_mg) <= (hi - lo) + 0.005 * mu_mg, row.name
