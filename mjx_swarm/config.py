@@ -65,6 +65,10 @@ class Scenario:
   lost_distance_m: float = _var(0.6, "m", 0.0, 100.0,
                                 "distance from the remembered object beyond which it is lost",
                                 "[seed] memory with a lost distance")
+  object_memory: bool = _var(True, "", doc="seed: a robot remembers the last seen object "
+                             "position until it is lost_distance_m away (off: it knows the "
+                             "object only while its camera sees it, as chen2015 does)",
+                             source="[seed] memory with a lost distance")
   # --- behaviour parameters (seed controller) ---------------------------------------------
   circle_distance_m: float = _var(0.08, "m", 0.0, 10.0,
                                   "gap to the object's extent at which approach turns to circling")

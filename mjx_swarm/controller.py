@@ -6,7 +6,8 @@ readings and memory into wheel commands and the robot's active behaviour.
 
 The ``seed`` policy is the dissertation's subsumption stack, highest priority first:
   1. push_to_goal     goal occluded by the object: head for the goal, pushing the object
-  2. approach_object  object known but farther than ``circle_distance``: head for it
+  2. approach_object  object known (seen, or remembered while ``object_memory`` is on and it is
+                      within ``lost_distance``) but farther than ``circle_distance``: head for it
   3. circle_object    object known and close: go round it, with the trajectory check (4.4.2)
   4. avoid_obstacle   wall, robot or goal ahead: large turn away
   5. random_walk      forward with a small random turn (version 3)
@@ -200,7 +201,8 @@ def seed_policy(p: params_lib.Params, robot_pose: jax.Array, obs: Obs, cs: Contr
   xy = robot_pose[:, :2]
   mem_xy = jnp.where(obs.sees_object[:, None], obs.object_xy, cs.mem_xy)
   gap = jnp.linalg.norm(mem_xy - xy, axis=1) - p.obj_radius  # gap to the real extent
-  has_mem = (cs.has_mem | obs.sees_object) & (gap <= p.lost_distance)
+  remembered = cs.has_mem & p.object_memory  # memory off: only what the camera sees now
+  has_mem = (remembered | obs.sees_object) & (gap <= p.lost_distance)
   ahead = jnp.min(obs.obstacle_dist, axis=1) <= p.proximity_range
   turn_dir = _avoid_direction(obs, cs)
   walk_w = jax.random.uniform(k_walk, (n,), minval=-1.0, maxval=1.0) * p.walk_turn_rate

@@ -47,6 +47,7 @@ class Params:
   half_fov: jax.Array  # () rad
   proximity_range: jax.Array  # () m, beyond the body
   lost_distance: jax.Array  # () m
+  object_memory: jax.Array  # () bool, seed: keep the object in memory while it is not seen
   circle_distance: jax.Array  # () m
   circle_band: jax.Array  # () m
   lookahead: jax.Array  # () s
@@ -92,6 +93,7 @@ def params_of(s: config.Scenario) -> Params:
       half_fov=f32(0.5 * math.radians(s.camera_fov_deg)),
       proximity_range=f32(s.proximity_range_m),
       lost_distance=f32(s.lost_distance_m),
+      object_memory=np.asarray(s.object_memory, bool),
       circle_distance=f32(s.circle_distance_m),
       circle_band=f32(s.circle_band_m),
       lookahead=f32(s.lookahead_s),

@@ -90,3 +90,24 @@ def test_wheel_command_respects_wheel_speed_limits():
     assert abs(vi) + abs(wi) * half <= s.robot_max_speed_m_s + 1e-6
   assert float(v[0]) == pytest.approx(s.robot_max_speed_m_s)
   assert float(w[1]) == pytest.approx(s.robot_max_speed_m_s / half)  # turning has priority
+
+
+@pytest.mark.parametrize("memory", [True, False])
+def test_seed_object_memory_switch(memory):
+  """A robot that found the object and then lost sight of it approaches the remembered position
+  with memory on; with memory off it forgets the object at once and walks at random."""
+  s = config.make(n_robots=1, controller="seed", object_memory=memory)
+  p = params.to_device(params.params_of(s))
+  obj_xy = s.object_start
+  robot_xy = (obj_xy[0] + 0.3, obj_xy[1] + 0.4)  # 0.3 m from the extent, within lost distance
+  heading = np.arctan2(obj_xy[1] - robot_xy[1], obj_xy[0] - robot_xy[0]) - 0.5
+  pose = jnp.array([[*robot_xy, heading]], jnp.float32)
+  _, _, cs = C.seed_policy(p, pose, _obs(True, False, obj_xy), _state(C.RANDOM_WALK))
+  assert int(cs.behaviour[0]) == C.APPROACH_OBJECT and bool(cs.has_mem[0])
+  _, w, cs = C.seed_policy(p, pose, _obs(False, False, (9.0, 9.0)), cs)
+  if memory:
+    assert int(cs.behaviour[0]) == C.APPROACH_OBJECT and bool(cs.has_mem[0])
+    assert float(w[0]) == pytest.approx(s.heading_gain * 0.5, rel=1e-4)  # towards the memory
+  else:
+    assert int(cs.behaviour[0]) == C.RANDOM_WALK and not bool(cs.has_mem[0])
+    assert abs(float(w[0])) <= s.walk_turn_rate + 1e-6
