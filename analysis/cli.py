@@ -46,6 +46,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         help="numpy seed of the bootstrap (default: %(default)s)",
     )
     parser.add_argument(
+        "--notes",
+        type=Path,
+        default=None,
+        help="markdown file with the written analysis, included in report.md as 'Analysis'",
+    )
+    parser.add_argument(
         "--vector",
         choices=("pdf", "svg"),
         default="pdf",
@@ -68,7 +74,9 @@ def run(args: argparse.Namespace) -> int:
     from analysis import report  # here, so that mounting the parser does not load matplotlib
 
     try:
-        written = report.build_report(args.results, out, args.n_boot, args.seed, args.vector)
+        written = report.build_report(
+            args.results, out, args.n_boot, args.seed, args.vector, getattr(args, "notes", None)
+        )
     except (FileNotFoundError, ValueError) as error:
         print(f"{PROG}: error: {error}", file=sys.stderr)
         return 2

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis import figures, io, stats
+from analysis import fidelity, figures, io, stats
 
 UNKNOWN = "unknown"
 MAX_POINT_ROWS = 200
@@ -111,6 +111,78 @@ def _comparison_markdown(comparison: pd.DataFrame) -> str:
     return markdown_table(pd.DataFrame(cells))
 
 
+def _orientation_markdown(table: pd.DataFrame | None) -> str:
+    if table is None:
+        return "No Table I shape.\n"
+    cells = {"controller": table["controller"], "shape": table["shape"], "n": table["n"]}
+    for column, label in (
+        (fidelity.COMPARED_ANGLE, "Σ|Δθ| (deg, compared)"),
+        (fidelity.NET_ANGLE, "|net Δθ| (deg)"),
+    ):
+        cells[f"{label} mean ± sd"] = _pm(table[f"{column}_mean"], table[f"{column}_sd"])
+        cells[f"{label} median"] = [_num(v) for v in table[f"{column}_median"]]
+    cells["Chen et al. real AE (deg)"] = _pm(table["real_ae_mean"], table["real_ae_sd"])
+    return markdown_table(pd.DataFrame(cells))
+
+
+def _dt_markdown(table: pd.DataFrame) -> str:
+    scale = table["metric"].map(lambda m: figures.DISPLAY[m][2])
+    cells = {
+        "controller": table["controller"],
+        "shape": table["shape"],
+        "metric": table["metric"].map(figures.metric_label),
+        "dt (s)": [f"{a:g} → {b:g}" for a, b in zip(table["dt_ref_s"], table["dt_s"], strict=True)],
+        "mean at dt": [
+            f"{_num(v)} (n {n})"
+            for v, n in zip(table["ref_mean"] * scale, table["ref_n"], strict=True)
+        ],
+        "mean at smaller dt": [
+            f"{_num(v)} (n {n})" for v, n in zip(table["mean"] * scale, table["n"], strict=True)
+        ],
+        "change (%) [95% CI]": [
+            f"{_num(100 * r)} {ci}"
+            for r, ci in zip(
+                table["rel_change"],
+                _interval(100 * table["rel_ci_low"], 100 * table["rel_ci_high"]),
+                strict=True,
+            )
+        ],
+        "< 2%": table["within_2pct"].map({True: "yes", False: "no"}),
+        "shown": table["shown_within_2pct"].map({True: "yes", False: "no"}),
+    }
+    return markdown_table(pd.DataFrame(cells))
+
+
+def _effects_markdown(effects: pd.DataFrame) -> str:
+    scale = effects["metric"].map(lambda m: figures.DISPLAY[m][2])
+    cells = {
+        "controller": effects["controller"],
+        "shape": effects["shape"],
+        "factor": [
+            f"{f}: {b} → {v}"
+            for f, b, v in zip(
+                effects["factor"], effects["baseline"], effects["level"], strict=True
+            )
+        ],
+        "metric": effects["metric"].map(figures.metric_label),
+        "baseline": [_num(v) for v in effects["base_mean"] * scale],
+        "level": [_num(v) for v in effects["level_mean"] * scale],
+        "difference [95% CI]": [
+            f"{_num(d)} {ci}"
+            for d, ci in zip(
+                effects["diff"] * scale,
+                _interval(effects["diff_ci_low"] * scale, effects["diff_ci_high"] * scale),
+                strict=True,
+            )
+        ],
+        "n (base, level)": [
+            f"{a}, {b}" for a, b in zip(effects["base_n"], effects["level_n"], strict=True)
+        ],
+        "CI excludes 0": effects["significant"].map({True: "yes", False: "no"}),
+    }
+    return markdown_table(pd.DataFrame(cells))
+
+
 def _points_markdown(points: pd.DataFrame, axes: Sequence[str], sources: Sequence[str]) -> str:
     points = points.head(MAX_POINT_ROWS)
     number = {s: i + 1 for i, s in enumerate(sources)}
@@ -171,6 +243,7 @@ def write_report(
     n_boot: int = stats.N_BOOT,
     seed: int = stats.SEED,
     vector: str = "pdf",
+    notes: str | Path | None = None,
 ) -> list[Path]:
     """Write the CSV tables, the figures and report.md into `out`.
 
@@ -182,6 +255,7 @@ def write_report(
         n_boot: bootstrap resamples.
         seed: bootstrap seed.
         vector: vector figure format, "pdf" or "svg".
+        notes: a markdown file with the written analysis, included as the "Analysis" section.
 
     Returns:
         Paths of all written files, report.md last.
@@ -196,7 +270,19 @@ def write_report(
     points = stats.point_summary(trials, n_boot, seed)
     comparison = stats.comparison_table(trials, n_boot, seed)
     axes = stats.sweep_axes(trials)
-    tables = {"shape_table": by_shape, "summary_by_point": points, "comparison": comparison}
+    orientation = fidelity.orientation_table(trials)
+    dt_table = fidelity.dt_convergence(trials)
+    effect_factors = [f for f in fidelity.factors(trials) if f != fidelity.DT_AXIS]
+    effects = fidelity.factor_effects(trials, effect_factors) if effect_factors else None
+    tables = {
+        "shape_table": by_shape,
+        "summary_by_point": points,
+        "comparison": None if comparison is None else fidelity.comparison_csv(comparison),
+        "comparison_detail": comparison,
+        "orientation": orientation,
+        "dt_convergence": dt_table,
+        "factor_effects": effects,
+    }
     written = []
     for name, table in tables.items():
         if table is not None:
@@ -245,10 +331,61 @@ def write_report(
             _comparison_markdown(comparison),
             "within 1 sd: |ours − real| ≤ real sd. For success rate the real value is successes / "
             "trials of Chen et al.'s Table I and its sd the binomial sd √(p(1−p)/n), which is 0 "
-            "for 15/15. Table: [comparison.csv](comparison.csv).",
+            "for 15/15. Table: [comparison.csv](comparison.csv) (one row per controller, shape "
+            "and metric); with CIs and the dissertation's values: "
+            "[comparison_detail.csv](comparison_detail.csv).",
             "",
+            "**Angular error.** The comparison uses `angular_error_deg`, the sum of |Δθ| of the "
+            "object over the trial (the dissertation's definition, taken as Table I's AE). The "
+            "net orientation change |θ_end − θ_start| is reported beside it, not compared "
+            "([orientation.csv](orientation.csv)):",
+            "",
+            _orientation_markdown(orientation),
+            "**Where it matches and where not** (ours vs real, in real sds):",
+            "",
+            fidelity.comparison_facts(comparison),
         ]
         add_figure(figures.table1_figure(comparison, trials, out, vector), "Table I comparison")
+        add_figure(fidelity.table1_boxplots(trials, out, vector), "Table I box plots")
+
+    if dt_table is not None:
+        md += [
+            "## Timestep convergence",
+            "",
+            "Each Table I mean at the largest dt (the shipped one) and at the smaller one, with "
+            "the control period kept (more substeps). Change = mean / reference − 1, 95% CI by "
+            "the delta method from the two standard errors (independent samples). The claim is "
+            "|change| < 2%; *shown* means the whole CI lies inside ±2%. "
+            "Table: [dt_convergence.csv](dt_convergence.csv).",
+            "",
+            _dt_markdown(dt_table),
+        ]
+        add_figure(fidelity.dt_figure(dt_table, trials, out, vector), "timestep convergence")
+    if set(fidelity.ARENA_AXES) & set(axes):
+        md += [
+            "## Arena sensitivity",
+            "",
+            "The arena layout is an assumption (no source gives it). Completion time over "
+            "successful trials (95% bootstrap CI) and success rate (Wilson 95% CI) against arena "
+            "width and goal distance; a longer time at a lower success rate understates the "
+            "slowdown, since timeouts are not in the mean.",
+            "",
+        ]
+        add_figure(fidelity.arena_figure(trials, out, vector), "arena sensitivity")
+    if effects is not None:
+        md += [
+            "## Factor effects",
+            "",
+            "Each level of each factor against the baseline (the simulator's default where it is "
+            "one of the values), every other factor at its baseline: difference of means with a "
+            "95% normal CI from the standard errors. Table: "
+            "[factor_effects.csv](factor_effects.csv).",
+            "",
+            _effects_markdown(effects),
+        ]
+        add_figure(fidelity.effects_figure(effects, trials, out, vector), "factor effects")
+    if notes is not None:
+        md += ["## Analysis", "", Path(notes).read_text(encoding="utf-8").strip(), ""]
 
     md += ["## Parameter sweeps", ""]
     if not axes:
@@ -286,6 +423,7 @@ def build_report(
     n_boot: int = stats.N_BOOT,
     seed: int = stats.SEED,
     vector: str = "pdf",
+    notes: str | Path | None = None,
 ) -> list[Path]:
     """Load results folders/files and write the report (see `write_report`).
 
@@ -301,5 +439,5 @@ def build_report(
     """
     trials, provenance = io.load_results(results)
     return write_report(
-        trials, provenance, out, io.load_trajectories(results), n_boot, seed, vector
+        trials, provenance, out, io.load_trajectories(results), n_boot, seed, vector, notes
     )

@@ -27,6 +27,8 @@ EXPECTED_FIGURES = (
     "shape_bars",
     "boxplots",
     "table1_comparison",
+    "table1_boxplots",
+    "factor_effects",
     "sweep_object_size_m",
     "trajectories",
 )
@@ -269,16 +271,21 @@ def test_comparison_within_1sd_against_reference(built):
         "sim_mean",
         "sim_sd",
         "sim_median",
-        "sim_ci_low",
-        "sim_ci_high",
         "sim_n",
         "real_mean",
         "real_sd",
         "within_1sd",
-        "seed_sim_mean",
-        "seed_sim_sd",
     ]
     assert len(table) == len(CONTROLLERS) * 3 * 4
+    assert set(table["metric"]) == {
+        "time_s",
+        "path_efficiency",
+        "angular_error_deg",
+        "success_rate",
+    }
+    detail = pd.read_csv(built.out / "comparison_detail.csv")
+    pd.testing.assert_frame_equal(detail[table.columns], table)
+    assert {"sim_ci_low", "sim_ci_high", "seed_sim_mean", "seed_sim_sd"} <= set(detail.columns)
     real = pd.read_csv(stats.REFERENCE_DIR / "chen2015_table1_real.csv", comment="#")
     seed_sim = pd.read_csv(stats.REFERENCE_DIR / "seed_sim_table1.csv", comment="#")
     p = real["successes"] / real["trials"]
@@ -295,12 +302,27 @@ def test_comparison_within_1sd_against_reference(built):
         mean, sd = (s[i] for s in real_long[row.metric])
         assert row.real_mean == pytest.approx(mean) and row.real_sd == pytest.approx(sd)
         assert row.within_1sd == (abs(row.sim_mean - mean) <= sd)
-        assert row.sim_mean == pytest.approx(
-            sim.loc[(row.controller, row.shape), f"{row.metric}_mean"]
-        )
+        ours = sim.loc[(row.controller, row.shape)]
+        assert row.sim_mean == pytest.approx(ours[f"{row.metric}_mean"])
+        if row.metric == "success_rate":
+            n = ours["n_trials"] - ours["n_diverged"]
+            rate = ours["n_success"] / n
+            assert row.sim_n == n and np.isnan(row.sim_median)
+            assert row.sim_sd == pytest.approx(np.sqrt(rate * (1 - rate) / n))
+        else:
+            assert row.sim_n == ours[f"{row.metric}_n"]
+            assert row.sim_sd == pytest.approx(ours[f"{row.metric}_sd"])
+            assert row.sim_median == pytest.approx(ours[f"{row.metric}_median"])
         if row.metric == "path_efficiency":
             j = seed_sim.index[seed_sim["shape"] == row.shape][0]
-            assert row.seed_sim_mean == pytest.approx(seed_sim["path_eff_mean_pct"][j] / 100)
+            detail_row = detail[
+                (detail["controller"] == row.controller)
+                & (detail["shape"] == row.shape)
+                & (detail["metric"] == row.metric)
+            ].iloc[0]
+            assert detail_row["seed_sim_mean"] == pytest.approx(
+                seed_sim["path_eff_mean_pct"][j] / 100
+            )
     times = table[table["metric"] == "time_s"].set_index(["controller", "shape"])["within_1sd"]
     assert times.xs("circle", level="shape").all()
     assert times.xs("scalene_triangle", level="shape").all()

@@ -1,0 +1,153 @@
+"""Fidelity analyses (timestep convergence, factor effects, orientation, arena sensitivity) on
+small synthetic trials tables, against independent pandas computations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis import fidelity, report, stats
+
+Z = 1.959963984540054
+SHAPES = ("circle", "scalene_triangle", "rectangle")
+
+
+def make_trials(axes: dict, n: int = 12, seed: int = 3) -> pd.DataFrame:
+    """Trials of every (controller, shape, axes combination); a few timeouts and one diverged."""
+    rng = np.random.default_rng(seed)
+    grid = pd.MultiIndex.from_product(list(axes.values()), names=list(axes)).to_frame(index=False)
+    rows, point = [], 0
+    for controller in ("chen2015", "seed"):
+        for shape in SHAPES:
+            for values in grid.to_dict("records"):
+                shift = sum(hash(str(v)) % 7 for v in values.values())
+                for trial in range(n):
+                    ok = rng.random() < 0.8
+                    rows.append(
+                        {
+                            "source": "x",
+                            "point_id": point,
+                            "trial": trial,
+                            "seed": 100 * point + trial,
+                            "controller": controller,
+                            "object_shape": shape,
+                            **values,
+                            "status": "success" if ok else "timeout",
+                            "success": ok,
+                            "time_s": rng.normal(200 + 5 * shift, 30) if ok else 600.0,
+                            "path_efficiency": rng.uniform(0.6, 0.95) if ok else np.nan,
+                            "angular_error_deg": rng.gamma(3.0, 20.0),
+                            "net_rotation_deg": rng.normal(0.0, 40.0),
+                        }
+                    )
+                point += 1
+    trials = pd.DataFrame(rows)
+    trials.loc[0, ["status", "success", "time_s"]] = ("diverged", False, 1e9)
+    return trials
+
+
+def _stats(rows: pd.DataFrame, metric: str):
+    if metric == "success_rate":
+        n = (rows["status"] != "diverged").sum()
+        p = (rows["status"] == "success").sum() / n
+        return p, np.sqrt(p * (1 - p) / n), n
+    x = rows.loc[rows["status"] == "success", metric]
+    return x.mean(), x.std(ddof=1) / np.sqrt(len(x)), len(x)
+
+
+def test_dt_convergence_equals_independent_pandas():
+    trials = make_trials({"dt_s": [0.01, 0.005]})
+    table = fidelity.dt_convergence(trials)
+    assert len(table) == 2 * 3 * 4 and set(table["dt_ref_s"]) == {0.01}
+    for r in table.itertuples():
+        cell = trials[(trials["controller"] == r.controller) & (trials["object_shape"] == r.shape)]
+        m0, s0, n0 = _stats(cell[cell["dt_s"] == 0.01], r.metric)
+        m1, s1, n1 = _stats(cell[cell["dt_s"] == 0.005], r.metric)
+        rel = m1 / m0 - 1
+        half = Z * abs(m1 / m0) * np.hypot(s1 / m1, s0 / m0)
+        assert (r.ref_mean, r.mean, r.ref_n, r.n) == pytest.approx((m0, m1, n0, n1))
+        assert r.rel_change == pytest.approx(rel)
+        assert (r.rel_ci_low, r.rel_ci_high) == pytest.approx((rel - half, rel + half))
+        assert r.within_2pct == (abs(rel) < 0.02)
+        assert r.shown_within_2pct == (rel - half > -0.02 and rel + half < 0.02)
+    assert fidelity.dt_convergence(trials[trials["dt_s"] == 0.01]) is None
+
+
+def test_factor_effects_against_the_default_baseline_equal_independent_pandas():
+    trials = make_trials({"object_memory": [True, False], "walk_turn_rate": [0.25, 1.0, 4.0]})
+    assert fidelity.factors(trials) == ["walk_turn_rate", "object_memory"]
+    effects = fidelity.factor_effects(trials)
+    # Levels: memory off, walk 0.25 and walk 4.0, each against memory on + walk 1.0 (defaults).
+    assert len(effects) == 2 * 3 * 3 * 4
+    for r in effects.itertuples():
+        cell = trials[(trials["controller"] == r.controller) & (trials["object_shape"] == r.shape)]
+        base = cell[cell["object_memory"] & (cell["walk_turn_rate"] == 1.0)]
+        if r.factor == "object_memory":
+            assert (r.baseline, r.level) == (True, False)
+            level = cell[~cell["object_memory"] & (cell["walk_turn_rate"] == 1.0)]
+        else:
+            assert r.baseline == 1.0 and r.level in (0.25, 4.0)
+            level = cell[cell["object_memory"] & (cell["walk_turn_rate"] == r.level)]
+        m0, s0, n0 = _stats(base, r.metric)
+        m1, s1, n1 = _stats(level, r.metric)
+        half = Z * np.hypot(s0, s1)
+        assert (r.base_mean, r.level_mean, r.base_n, r.level_n) == pytest.approx((m0, m1, n0, n1))
+        assert (r.diff, r.diff_ci_low, r.diff_ci_high) == pytest.approx(
+            (m1 - m0, m1 - m0 - half, m1 - m0 + half)
+        )
+        assert r.significant == (abs(m1 - m0) > half)
+
+
+def test_orientation_table_reports_both_angles():
+    trials = make_trials({"dt_s": [0.01]})
+    table = fidelity.orientation_table(trials).set_index(["controller", "shape"])
+    ok = trials[trials["status"] == "success"]
+    real = pd.read_csv(stats.REFERENCE_DIR / stats.REAL_TABLE1, comment="#").set_index("shape")
+    for (controller, shape), row in table.iterrows():
+        cell = ok[(ok["controller"] == controller) & (ok["object_shape"] == shape)]
+        assert row["n"] == len(cell)
+        assert row["angular_error_deg_mean"] == pytest.approx(cell["angular_error_deg"].mean())
+        net = cell["net_rotation_deg"].abs()
+        assert row["abs_net_rotation_deg_mean"] == pytest.approx(net.mean())
+        assert row["abs_net_rotation_deg_sd"] == pytest.approx(net.std(ddof=1))
+        assert row["abs_net_rotation_deg_median"] == pytest.approx(net.median())
+        assert row["real_ae_mean"] == pytest.approx(real.loc[shape, "ae_mean_deg"])
+
+
+def test_report_sections_for_a_dt_sweep_and_the_arena_figure(tmp_path):
+    dt = make_trials({"dt_s": [0.01, 0.005]}, n=6)
+    notes = tmp_path / "notes.md"
+    notes.write_text("Measured: memory off lengthens the search.")
+    out = tmp_path / "dt"
+    files = report.write_report(
+        dt, [{"source": "x", "file": None}], out, n_boot=50, vector="svg", notes=notes
+    )
+    names = {p.name for p in files}
+    assert {"dt_convergence.csv", "dt_convergence.png", "table1_boxplots.png"} <= names
+    assert "factor_effects.csv" not in names  # dt has its own section, not an effect table
+    text = (out / "report.md").read_text()
+    assert "## Timestep convergence" in text and "compared" in text
+    assert "**Where it matches and where not**" in text
+    assert "## Analysis\n\nMeasured: memory off lengthens the search." in text
+    assert "## Arena sensitivity" not in text
+    arena = make_trials({"arena_width_m": [4.0, 5.0], "goal_distance_m": [2.0, 2.5]}, n=4)
+    paths = fidelity.arena_figure(arena, tmp_path, "svg")
+    assert [p.name for p in paths] == ["arena_sensitivity.png", "arena_sensitivity.svg"]
+
+
+def test_comparison_facts_name_matches_and_misses():
+    comparison = pd.DataFrame(
+        {
+            "controller": ["seed", "seed"],
+            "shape": ["circle", "rectangle"],
+            "metric": ["time_s", "time_s"],
+            "sim_mean": [210.0, 60.0],
+            "real_mean": [220.0, 295.4],
+            "real_sd": [26.3, 183.1],
+            "within_1sd": [True, False],
+        }
+    )
+    text = fidelity.comparison_facts(comparison)
+    assert "circle matches (210.0 vs 220.0, -0.4 sd)" in text
+    assert "rectangle does not match (60.0 vs 295.4, -1.3 sd)" in text
