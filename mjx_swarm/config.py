@@ -21,6 +21,9 @@ from typing import Any
 from mjx_swarm import shapes
 
 CONTROLLERS = ("seed", "chen2015")
+# The real arena layout is not in the sources: the default is chosen, and sweeps/arena.toml
+# measures its effect.
+ARENA_SOURCE = "[assumed] layout: not in [chen15]; README Arena, sweeps/arena.toml"
 BACKENDS = ("auto", "mjx", "mujoco")
 
 
@@ -109,10 +112,13 @@ class Scenario:
   object_angular_damping: float = _var(0.0, "1/s", 0.0, 100.0, "angular velocity decay rate",
                                        "[seed] Box2D angular damping")
   # --- arena ------------------------------------------------------------------------------
-  arena_width_m: float = _var(4.0, "m", 0.2, 100.0, "arena extent along x (walls at +-W/2)")
-  arena_height_m: float = _var(2.5, "m", 0.2, 100.0, "arena extent along y (walls at +-H/2)")
+  arena_width_m: float = _var(4.0, "m", 0.2, 100.0, "arena extent along x (walls at +-W/2)",
+                              ARENA_SOURCE)
+  arena_height_m: float = _var(2.5, "m", 0.2, 100.0, "arena extent along y (walls at +-H/2)",
+                               ARENA_SOURCE)
   goal_distance_m: float = _var(2.5, "m", 0.0, 100.0,
-                                "object start to goal centre; both on y = 0, centred in x")
+                                "object start to goal centre; both on y = 0, centred in x",
+                                ARENA_SOURCE)
   goal_radius_m: float = _var(0.1, "m", 0.005, 10.0, "radius of the goal disc")
   init_x_min_m: float = _var(-0.5, "m", -50.0, 50.0, "robot start region, lower x")
   init_x_max_m: float = _var(0.5, "m", -50.0, 50.0, "robot start region, upper x")
