@@ -190,11 +190,17 @@ def test_parked_slots_touch_nothing():
 
 
 def _table1_points():
-  """(Table I row, scenario) for each point of sweeps/table1.toml, matched by shape."""
+  """(Table I row, scenario) for each object of sweeps/table1.toml, matched by shape.
+
+  The sweep runs each object under both controllers; the controller does not enter the physics.
+  """
   real = pd.read_csv(TABLE1_REAL, comment="#").set_index("shape")
   points = sweep.load(ROOT / "sweeps" / "table1.toml", trials=1).points
-  assert sorted(p.scenario.object_shape for p in points) == sorted(real.index)
-  return [(real.loc[p.scenario.object_shape], p.scenario) for p in points]
+  objects = {p.scenario.object_shape: p.scenario.replace(controller="seed") for p in points}
+  assert sorted(objects) == sorted(real.index)
+  for p in points:
+    assert p.scenario.replace(controller="seed") == objects[p.scenario.object_shape]
+  return [(real.loc[shape], s) for shape, s in objects.items()]
 
 
 def _displacement(m, d0, force, angle):
