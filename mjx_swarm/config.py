@@ -18,10 +18,17 @@ import dataclasses
 import math
 from typing import Any
 
+import numpy as np
+
 from mjx_swarm import shapes
 
 CONTROLLERS = ("seed", "chen2015")
 BACKENDS = ("auto", "mjx", "mujoco")
+FAULT_KINDS = ("stop", "sensing")
+MAX_OBSTACLES = 8
+MAX_WAYPOINTS = 16
+NOISE_FIELDS = ("noise_los_false_occluded", "noise_los_false_visible", "noise_camera_miss",
+                "noise_camera_range_m", "noise_proximity_m")
 
 
 def _var(default, unit: str, lo=None, hi=None, doc: str = "", source: str = "[assumed]",
@@ -33,6 +40,17 @@ def _var(default, unit: str, lo=None, hi=None, doc: str = "", source: str = "[as
   """
   return dataclasses.field(default=default, metadata=dict(
       unit=unit, lo=lo, hi=hi, doc=doc, source=source, choices=choices, kind=kind))
+
+
+def _points(value, name: str = "goal_waypoints") -> tuple:
+  """Canonical hashable form of a list of (x, y) points; ScenarioError naming ``name``."""
+  try:
+    pts = tuple(tuple(float(c) for c in v) for v in value)
+  except (TypeError, ValueError) as e:
+    raise ScenarioError(f"{name}: expected a list of [x, y] number pairs, got {value!r}") from e
+  if any(len(v) != 2 for v in pts):
+    raise ScenarioError(f"{name}: expected a list of [x, y] number pairs, got {value!r}")
+  return pts
 
 
 @dataclasses.dataclass(frozen=True)
@@ -123,11 +141,65 @@ class Scenario:
                              "controller period; physics substeps = control_dt / dt")
   robot_collisions: bool = _var(True, "", doc="robots collide with each other in the solver",
                                 kind="static")
+  # --- beyond the dissertation (issue 9): obstacles, moving goal, faults, sensor noise,
+  # random convex objects. Every mechanism is off by default, and off it leaves the simulation
+  # bit-identical to before (tests/test_beyond.py). Probabilities are per robot per control step.
+  obstacles: tuple = _var((), "m", doc="static convex obstacles, each a polygon ((x, y), ...) "
+                          "in arena coordinates (3 to 16 vertices); they collide with robots "
+                          "and the object, block the line of sight to the goal and are seen by "
+                          "the proximity sensor", kind="static")
+  goal_waypoints: tuple | None = _var(None, "m", doc="moving goal: waypoints ((x, y), ...) the "
+                                      "goal follows from the first to the last; success is "
+                                      "the object touching the goal disc at the last one",
+                                      kind="static")
+  goal_speed_m_s: float = _var(0.05, "m/s", 0.0, 10.0, "moving goal: speed along its waypoints")
+  goal_wait_distance_m: float = _var(0.6, "m", 0.0, 100.0,
+                                     "moving goal: it waits while the object's centre is "
+                                     "farther than this from the goal's centre (a teleoperator)")
+  fault_fraction: float = _var(0.0, "", 0.0, 1.0,
+                               "fraction of the robots that fail (rounded to a robot count)")
+  fault_time_s: float = _var(0.0, "s", 0.0, 1e5, "time at which the failing robots fail")
+  fault_time_spread_s: float = _var(0.0, "s", 0.0, 1e5,
+                                    "each failing robot fails at a uniform random time in "
+                                    "[fault_time_s, fault_time_s + spread]")
+  fault_kind: str = _var("stop", "", doc="stop: the robot halts and becomes a static "
+                         "obstacle; sensing: its sensors read nothing (it walks blind)",
+                         choices=FAULT_KINDS)
+  noise_los_false_occluded: float = _var(0.0, "", 0.0, 1.0,
+                                         "line of sight: probability a visible goal reads "
+                                         "occluded")
+  noise_los_false_visible: float = _var(0.0, "", 0.0, 1.0,
+                                        "line of sight: probability an occluded goal reads "
+                                        "visible")
+  noise_camera_miss: float = _var(0.0, "", 0.0, 1.0,
+                                  "camera: probability an object in view is not detected")
+  noise_camera_range_m: float = _var(0.0, "m", 0.0, 10.0,
+                                     "camera: standard deviation of the object's range "
+                                     "(the seen position moves along the bearing)")
+  noise_proximity_m: float = _var(0.0, "m", 0.0, 10.0,
+                                  "proximity sensor: standard deviation added to each ray's "
+                                  "reading")
+  object_polygon_seed: int = _var(0, "", 0, 2**31 - 1,
+                                  "random_polygon: seed of the convex polygon generator",
+                                  kind="static")
+  object_polygon_n_vertices: int = _var(6, "vertices", 3, 12,
+                                        "random_polygon: vertex count", kind="static")
+  object_polygon_aspect: float = _var(1.0, "", 1.0, 5.0,
+                                      "random_polygon: length / width (ratio of the principal "
+                                      "standard deviations)", kind="static")
 
   def __post_init__(self):
     if self.object_vertices is not None:  # canonical hashable form
       verts = tuple(tuple(float(c) for c in v) for v in self.object_vertices)
       object.__setattr__(self, "object_vertices", verts)
+    if self.goal_waypoints is not None:
+      object.__setattr__(self, "goal_waypoints", _points(self.goal_waypoints))
+    try:
+      obstacles = tuple(_points(o, "obstacles") for o in self.obstacles)
+    except TypeError as e:
+      raise ScenarioError("obstacles: expected a list of polygons [[x, y], ...], got "
+                          f"{self.obstacles!r}") from e
+    object.__setattr__(self, "obstacles", obstacles)
 
   def replace(self, **changes) -> Scenario:
     return dataclasses.replace(self, **changes)
@@ -146,9 +218,18 @@ class Scenario:
     return 0.5 * self.object_size_m
 
   @property
+  def shape_vertices(self) -> tuple | None:
+    """The polygon vertices a shape needs: object_vertices, or the generated random polygon."""
+    if self.object_shape == "random_polygon":
+      return shapes.random_convex_polygon(self.object_polygon_seed,
+                                          self.object_polygon_n_vertices,
+                                          self.object_polygon_aspect)
+    return self.object_vertices
+
+  @property
   def object_area_m2(self) -> float:
     return shapes.object_area(self.object_shape, self.object_size_m, self.object_aspect,
-                              self.object_vertices)
+                              self.shape_vertices)
 
   @property
   def object_mass_kg(self) -> float:
@@ -162,6 +243,24 @@ class Scenario:
   def goal_pos(self) -> tuple[float, float]:
     return (0.5 * self.goal_distance_m, 0.0)
 
+  @property
+  def goal_start(self) -> tuple[float, float]:
+    """Where the goal is at the start: the first waypoint of a moving goal, else goal_pos."""
+    return self.goal_waypoints[0] if self.goal_waypoints else self.goal_pos
+
+  @property
+  def final_goal(self) -> tuple[float, float]:
+    """The goal that counts for success: the last waypoint of a moving goal, else goal_pos."""
+    return self.goal_waypoints[-1] if self.goal_waypoints else self.goal_pos
+
+  @property
+  def faults(self) -> bool:
+    return self.fault_fraction > 0
+
+  @property
+  def noise(self) -> bool:
+    return any(getattr(self, n) > 0 for n in NOISE_FIELDS)
+
   def static_key(self) -> tuple:
     """The fields that change compiled code: points sharing it share one compile."""
     return tuple((f.name, getattr(self, f.name)) for f in dataclasses.fields(self)
@@ -171,6 +270,8 @@ class Scenario:
     """Flat dict of every variable plus derived quantities, for a results table."""
     row = dataclasses.asdict(self)
     row["object_vertices"] = None if self.object_vertices is None else str(self.object_vertices)
+    row["obstacles"] = str(self.obstacles) if self.obstacles else None
+    row["goal_waypoints"] = None if self.goal_waypoints is None else str(self.goal_waypoints)
     row["object_mass_kg"] = self.object_mass_kg
     row["object_area_m2"] = self.object_area_m2
     return row
@@ -250,6 +351,7 @@ def validate(s: Scenario) -> None:
                           "boundary order")
   elif s.object_vertices is not None:
     raise ScenarioError("object_vertices: only allowed with object_shape 'polygon'")
+  _validate_beyond(s)
   if s.control_dt_s < s.dt_s:
     raise ScenarioError("control_dt_s: must be at least dt_s")
   hw, hh = s.arena_width_m / 2, s.arena_height_m / 2
@@ -279,3 +381,41 @@ def validate(s: Scenario) -> None:
   if s.n_robots > free:
     raise ScenarioError(f"n_robots: {s.n_robots} robots do not fit the start region without "
                         f"overlap (room for {free}); enlarge init_x/y_min/max_m")
+
+
+def _validate_beyond(s: Scenario) -> None:
+  """Obstacles and the moving goal (issue 9): geometry that must fit the arena."""
+  hw, hh = s.arena_width_m / 2, s.arena_height_m / 2
+  if len(s.obstacles) > MAX_OBSTACLES:
+    raise ScenarioError(f"obstacles: at most {MAX_OBSTACLES} obstacles, got {len(s.obstacles)}")
+  ox, oy = s.object_start
+  for k, poly in enumerate(s.obstacles):
+    v = np.asarray(poly, float)
+    if not 3 <= len(v) <= shapes.MAX_POLYGON_VERTICES:
+      raise ScenarioError(f"obstacles[{k}]: a polygon needs 3 to "
+                          f"{shapes.MAX_POLYGON_VERTICES} (x, y) vertices, got {len(v)}")
+    if shapes.polygon_area_centroid(v)[0] < 0:
+      v = v[::-1]
+    if not shapes.is_convex_ccw(v):
+      raise ScenarioError(f"obstacles[{k}]: the polygon must be strictly convex, vertices in "
+                          "boundary order")
+    if np.any(np.abs(v[:, 0]) > hw) or np.any(np.abs(v[:, 1]) > hh):
+      raise ScenarioError(f"obstacles[{k}]: every vertex must lie inside the arena "
+                          f"(x in [-{hw}, {hw}], y in [-{hh}, {hh}] m)")
+    if shapes.point_polygon_distance((ox, oy), v) <= s.object_radius_m:
+      raise ScenarioError(f"obstacles[{k}]: overlaps the object's start (its swept circle of "
+                          f"radius {s.object_radius_m} m at ({ox}, {oy}))")
+    if shapes.point_polygon_distance(s.final_goal, v) <= s.goal_radius_m:
+      raise ScenarioError(f"obstacles[{k}]: covers the goal disc at {s.final_goal}")
+  if s.goal_waypoints is not None:
+    w = s.goal_waypoints
+    if not 1 <= len(w) <= MAX_WAYPOINTS:
+      raise ScenarioError(f"goal_waypoints: 1 to {MAX_WAYPOINTS} (x, y) waypoints, got {len(w)}")
+    for i, (x, y) in enumerate(w):
+      if abs(x) + s.goal_radius_m > hw or abs(y) + s.goal_radius_m > hh:
+        raise ScenarioError(f"goal_waypoints: waypoint {i} ({x}, {y}) puts the goal disc "
+                            f"outside the arena (x in [-{hw}, {hw}], y in [-{hh}, {hh}] m)")
+    gx, gy = s.final_goal
+    if math.hypot(gx - ox, gy - oy) <= s.object_radius_m + s.goal_radius_m:
+      raise ScenarioError("goal_waypoints: the object already touches the last waypoint's goal "
+                          "at the start")

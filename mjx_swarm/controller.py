@@ -47,16 +47,102 @@ class ControllerState:
   turn_dir: jax.Array  # (n_robots,) float32, +1 left / -1 right, kept while a turn lasts
   timer: jax.Array  # (n_robots,) s, chen2015: time at the object (>= 0) or rest left (< 0)
   key: jax.Array  # PRNG key of this arena
+  fail_t: jax.Array  # (n_robots,) s, when the robot fails (inf: never)
+  failed: jax.Array  # (n_robots,) bool, the robot has failed
+  fail_pose: jax.Array  # (n_robots, 3) pose at the failure (where a stopped robot stays)
 
 
-def init_state(n_slots: int, key: jax.Array) -> ControllerState:
+# Streams derived from the arena's key by fold_in: they never change the key's own sequence
+# (the random walk's), so a mechanism that is off leaves every other draw as it was.
+FAULT_STREAM, NOISE_STREAM = 9001, 9002
+STOP, SENSING = 0, 1  # indices into config.FAULT_KINDS
+
+
+def init_state(n_slots: int, key: jax.Array, p: params_lib.Params | None = None
+               ) -> ControllerState:
+  """Initial memory of every slot; with ``p``, which robots fail and when (from ``key``)."""
+  fail_t = jnp.full((n_slots,), jnp.inf, jnp.float32)
+  if p is not None:
+    fail_t = fault_times(p, n_slots, key)
   return ControllerState(
       behaviour=jnp.full((n_slots,), RANDOM_WALK, jnp.int32),
       mem_xy=jnp.zeros((n_slots, 2), jnp.float32),
       has_mem=jnp.zeros((n_slots,), bool),
       turn_dir=jnp.ones((n_slots,), jnp.float32),
       timer=jnp.zeros((n_slots,), jnp.float32),
-      key=key)
+      key=key,
+      fail_t=fail_t,
+      failed=jnp.zeros((n_slots,), bool),
+      fail_pose=jnp.zeros((n_slots, 3), jnp.float32))
+
+
+def fault_times(p: params_lib.Params, n_slots: int, key: jax.Array) -> jax.Array:
+  """(n_slots,) [s] failure time of each slot: inf for robots that never fail.
+
+  round(fault_fraction x n_active) active robots, drawn at random, fail at uniform times in
+  [fault_time, fault_time + fault_spread]. Parked (inactive) slots never fail.
+  """
+  k_pick, k_time = jax.random.split(jax.random.fold_in(key, FAULT_STREAM))
+  active = jnp.arange(n_slots) < p.n_active
+  u = jnp.where(active, jax.random.uniform(k_pick, (n_slots,)), 2.0)
+  rank = jnp.argsort(jnp.argsort(u))
+  n_fail = jnp.floor(p.fault_fraction * p.n_active + 0.5).astype(jnp.int32)
+  chosen = active & (rank < n_fail)
+  t = p.fault_time + jax.random.uniform(k_time, (n_slots,)) * p.fault_spread
+  return jnp.where(chosen, t, jnp.inf).astype(jnp.float32)
+
+
+def update_faults(cs: ControllerState, robot_pose: jax.Array, t: jax.Array) -> ControllerState:
+  """Robots whose failure time has come fail, and remember where (a failure is permanent)."""
+  failed = cs.failed | (t >= cs.fail_t)
+  fresh = failed & ~cs.failed
+  fail_pose = jnp.where(fresh[:, None], robot_pose, cs.fail_pose)
+  return dataclasses.replace(cs, failed=failed, fail_pose=fail_pose)
+
+
+def stopped(p: params_lib.Params, cs: ControllerState) -> jax.Array:
+  """(n_robots,) bool: failed robots of kind stop, held in place by the physics."""
+  return cs.failed & (p.fault_kind == STOP)
+
+
+def blind(p: params_lib.Params, cs: ControllerState, obs: Obs, robot_pose: jax.Array) -> Obs:
+  """Sensing faults: a failed robot's sensors read nothing (no goal, object or obstacle)."""
+  off = cs.failed & (p.fault_kind == SENSING)
+  far = robot_pose[:, :2] + jnp.array([sensing.INF, 0.0])  # an object too far to be near
+  return Obs(goal_occluded=obs.goal_occluded & ~off, sees_object=obs.sees_object & ~off,
+             object_xy=jnp.where(off[:, None], far, obs.object_xy),
+             obstacle_dist=jnp.where(off[:, None], sensing.INF, obs.obstacle_dist),
+             object_dist=jnp.where(off[:, None], sensing.INF, obs.object_dist))
+
+
+def add_noise(p: params_lib.Params, obs: Obs, key: jax.Array, robot_pose: jax.Array) -> Obs:
+  """Sensor noise, fresh each control step from a stream of the arena's key.
+
+  Line of sight: a visible goal reads occluded with probability noise_false_occluded, an
+  occluded one visible with probability noise_false_visible. Camera: an object in view is missed
+  with probability noise_camera_miss, and its seen position moves along the bearing by a normal
+  error of standard deviation noise_camera_range. Proximity: each ray's reading gets a normal
+  error of standard deviation noise_proximity (a ray that sees nothing stays so). At zero rates
+  every reading is exactly the noiseless one.
+  """
+  n = obs.goal_occluded.shape[0]
+  k_los, k_cam, k_rng, k_obs, k_obj = jax.random.split(jax.random.fold_in(key, NOISE_STREAM), 5)
+  u = jax.random.uniform(k_los, (n,))
+  occluded = jnp.where(obs.goal_occluded, u >= p.noise_false_visible,
+                       u < p.noise_false_occluded)
+  sees = obs.sees_object & (jax.random.uniform(k_cam, (n,)) >= p.noise_camera_miss)
+  d = obs.object_xy - robot_pose[:, :2]
+  bearing = d / jnp.maximum(jnp.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+  object_xy = obs.object_xy + bearing * (p.noise_camera_range
+                                         * jax.random.normal(k_rng, (n, 1)))
+
+  def prox(dist, k):
+    err = p.noise_proximity * jax.random.normal(k, dist.shape)
+    return jnp.where(dist >= 0.5 * sensing.INF, dist, dist + err)
+
+  return Obs(goal_occluded=occluded, sees_object=sees, object_xy=object_xy,
+             obstacle_dist=prox(obs.obstacle_dist, k_obs),
+             object_dist=prox(obs.object_dist, k_obj))
 
 
 @jax.tree_util.register_dataclass
@@ -67,7 +153,7 @@ class Obs:
   goal_occluded: jax.Array  # bool, the object blocks the line of sight to the goal
   sees_object: jax.Array  # bool, the object is in the camera cone
   object_xy: jax.Array  # (2,) m, object position as seen (valid when sees_object)
-  obstacle_dist: jax.Array  # (n_rays,) m, wall / robot / goal along each front ray (INF: none)
+  obstacle_dist: jax.Array  # (n_rays,) m, wall, robot, goal, obstacle per ray (INF: none)
   object_dist: jax.Array  # (n_rays,) m, object along each front ray (INF: none)
 
 
@@ -106,6 +192,9 @@ def observe(p: params_lib.Params, static: params_lib.Static, robot_pose: jax.Arr
   def one(i, pose):
     xy, th = pose[:2], pose[2]
     occluded = hits_object_segment(xy, p.goal_xy)
+    if static.n_obstacles:  # obstacles hide the goal too
+      occluded = occluded | jnp.any(jax.vmap(
+          lambda v: sensing.segment_hits_polygon(xy, p.goal_xy, v))(p.obstacle_verts))
     sees = sensing.in_camera_cone(xy, th, obj_pose[:2], p.obj_radius, p.camera_range,
                                   p.half_fov)
 
@@ -115,7 +204,11 @@ def observe(p: params_lib.Params, static: params_lib.Static, robot_pose: jax.Arr
       d_rob = jax.vmap(lambda c: sensing.ray_circle(xy, u, c, p.robot_radius))(robot_pose[:, :2])
       d_rob = jnp.where(active & (jnp.arange(n) != i), d_rob, sensing.INF)
       goal = sensing.ray_circle(xy, u, p.goal_xy, p.goal_radius)
-      return jnp.minimum(jnp.minimum(wall, jnp.min(d_rob)), goal), ray_object(xy, u)
+      near = jnp.minimum(jnp.minimum(wall, jnp.min(d_rob)), goal)
+      if static.n_obstacles:
+        near = jnp.minimum(near, jnp.min(jax.vmap(
+            lambda v: sensing.ray_polygon(xy, u, v))(p.obstacle_verts)))
+      return near, ray_object(xy, u)
 
     obstacle, obj = jax.vmap(ray)(ray_angles)
     # Readings are distances beyond the robot's own body.

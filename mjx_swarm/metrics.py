@@ -9,6 +9,7 @@
 - net_rotation_deg: the object's net orientation change, end minus start.
 - share_<behaviour>: fraction of active robot-time spent in each behaviour.
 - diverged: NaN/inf in the physics state, or the object or a robot left the arena.
+- n_failed: robots failed by a fault (``fault_fraction``) by the end of the trial.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ class Metrics:
   net_rot: jax.Array  # () rad
   last_pose: jax.Array  # (3,) object x, y, theta at the last control step
   behaviour_steps: jax.Array  # (n_behaviours,) active robot-steps in each behaviour
+  n_failed: jax.Array  # () int32, robots failed by a fault so far
 
 
 def init(obj_pose: jax.Array) -> Metrics:
@@ -47,7 +49,8 @@ def init(obj_pose: jax.Array) -> Metrics:
                  steps=jnp.array(0, jnp.int32), path_len=jnp.array(0.0, f),
                  ang_err=jnp.array(0.0, f), net_rot=jnp.array(0.0, f),
                  last_pose=obj_pose.astype(f),
-                 behaviour_steps=jnp.zeros((len(controller.BEHAVIOURS),), f))
+                 behaviour_steps=jnp.zeros((len(controller.BEHAVIOURS),), f),
+                 n_failed=jnp.array(0, jnp.int32))
 
 
 def goal_reached(p: params_lib.Params, static: params_lib.Static, obj_pose: jax.Array):
@@ -74,7 +77,7 @@ def update(p: params_lib.Params, static: params_lib.Static, m: Metrics, obj_pose
       success=success, diverged=diverged, steps=m.steps,
       path_len=m.path_len + jnp.linalg.norm(obj_pose[:2] - m.last_pose[:2]),
       ang_err=m.ang_err + jnp.abs(d_th), net_rot=m.net_rot + d_th,
-      last_pose=obj_pose, behaviour_steps=m.behaviour_steps)
+      last_pose=obj_pose, behaviour_steps=m.behaviour_steps, n_failed=m.n_failed)
   return jax.tree_util.tree_map(lambda a, b: jnp.where(m.done, a, b), m, new)
 
 
@@ -103,6 +106,7 @@ def to_table(m: Metrics, p: params_lib.Params) -> dict[str, np.ndarray]:
       path_efficiency=eff, path_length_m=m.path_len.astype(np.float64),
       angular_error_deg=np.degrees(m.ang_err.astype(np.float64)),
       net_rotation_deg=np.degrees(m.net_rot.astype(np.float64)),
+      n_failed=m.n_failed.astype(np.int64),
   )
   for k, name in enumerate(controller.BEHAVIOURS):
     cols[f"share_{name}"] = shares[:, k]

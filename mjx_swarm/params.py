@@ -28,6 +28,12 @@ class Static:
   controller: str
   substeps: int  # physics steps per control step
   robot_collisions: bool
+  # Issue 9 mechanisms; each off (0 / False) leaves the compiled program as it was.
+  n_obstacles: int = 0
+  n_obstacle_verts: int = 0  # vertices of the largest obstacle (smaller ones are padded)
+  n_waypoints: int = 0  # moving goal waypoints; 0: a fixed goal
+  faults: bool = False  # fault_fraction > 0
+  noise: bool = False  # any sensor noise > 0
 
   @property
   def is_circle(self) -> bool:
@@ -65,14 +71,58 @@ class Params:
   min_path: jax.Array  # () m, start distance - goal radius - object radius
   control_dt: jax.Array  # () s
   n_control_steps: jax.Array  # () int32, timeout in control steps
+  # Issue 9 (see config.py): faults, sensor noise, obstacles, moving goal.
+  fault_fraction: jax.Array  # ()
+  fault_time: jax.Array  # () s
+  fault_spread: jax.Array  # () s
+  fault_kind: jax.Array  # () int32, index into config.FAULT_KINDS
+  noise_false_occluded: jax.Array  # () probability per robot per control step
+  noise_false_visible: jax.Array  # ()
+  noise_camera_miss: jax.Array  # ()
+  noise_camera_range: jax.Array  # () m, standard deviation
+  noise_proximity: jax.Array  # () m, standard deviation
+  obstacle_verts: jax.Array  # (n_obstacles, n_obstacle_verts, 2) m, ccw, padded by repeats
+  waypoints: jax.Array  # (max(1, n_waypoints), 2) m
+  goal_speed: jax.Array  # () m/s
+  goal_wait: jax.Array  # () m
 
 
 def static_of(s: config.Scenario, n_slots: int) -> Static:
   n_verts = 0 if s.object_shape == "circle" else len(
-      shapes.unit_polygon(s.object_shape, s.object_aspect, s.object_vertices))
+      shapes.unit_polygon(s.object_shape, s.object_aspect, s.shape_vertices))
   return Static(n_slots=n_slots, object_shape=s.object_shape, n_verts=n_verts,
                 controller=s.controller, substeps=s.substeps,
-                robot_collisions=s.robot_collisions)
+                robot_collisions=s.robot_collisions, n_obstacles=len(s.obstacles),
+                n_obstacle_verts=max((len(o) for o in s.obstacles), default=0),
+                n_waypoints=len(s.goal_waypoints or ()), faults=s.faults, noise=s.noise)
+
+
+def obstacle_array(s: config.Scenario) -> np.ndarray:
+  """(n_obstacles, max vertices, 2) [m] counter-clockwise obstacle polygons.
+
+  A smaller polygon repeats its last vertex: a zero-length edge, which the clipping tests of
+  ``sensing`` ignore.
+  """
+  k = max((len(o) for o in s.obstacles), default=0)
+  out = np.zeros((len(s.obstacles), k, 2))
+  for i, o in enumerate(s.obstacles):
+    v = np.asarray(o, float)
+    if shapes.polygon_area_centroid(v)[0] < 0:
+      v = v[::-1]
+    out[i] = np.concatenate([v, np.repeat(v[-1:], k - len(v), axis=0)])
+  return out
+
+
+def min_path_of(s: config.Scenario) -> float:
+  """Shortest centre path [m] that could count: to the (final) goal, less both radii.
+
+  With a moving goal it runs from the object's start through every waypoint.
+  """
+  if not s.goal_waypoints:
+    return s.goal_distance_m - s.goal_radius_m - s.object_radius_m
+  pts = np.asarray((s.object_start, *s.goal_waypoints))
+  length = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+  return max(length - s.goal_radius_m - s.object_radius_m, 0.0)
 
 
 def params_of(s: config.Scenario) -> Params:
@@ -81,7 +131,7 @@ def params_of(s: config.Scenario) -> Params:
     verts = np.zeros((1, 2))
   else:
     verts = shapes.object_polygon(s.object_shape, s.object_size_m, s.object_aspect,
-                                  s.object_vertices)
+                                  s.shape_vertices)
   f32 = lambda x: np.asarray(x, np.float32)
   return Params(
       n_active=np.asarray(s.n_robots, np.int32),
@@ -102,14 +152,27 @@ def params_of(s: config.Scenario) -> Params:
       rest_s=f32(s.chen_rest_s),
       obj_verts=f32(verts),
       obj_radius=f32(s.object_radius_m),
-      goal_xy=f32(s.goal_pos),
+      goal_xy=f32(s.final_goal),
       goal_radius=f32(s.goal_radius_m),
       half_w=f32(0.5 * s.arena_width_m),
       half_h=f32(0.5 * s.arena_height_m),
       object_height=f32(s.object_height_m),
-      min_path=f32(s.goal_distance_m - s.goal_radius_m - s.object_radius_m),
+      min_path=f32(min_path_of(s)),
       control_dt=f32(s.substeps * s.dt_s),
       n_control_steps=np.asarray(s.n_control_steps, np.int32),
+      fault_fraction=f32(s.fault_fraction),
+      fault_time=f32(s.fault_time_s),
+      fault_spread=f32(s.fault_time_spread_s),
+      fault_kind=np.asarray(config.FAULT_KINDS.index(s.fault_kind), np.int32),
+      noise_false_occluded=f32(s.noise_los_false_occluded),
+      noise_false_visible=f32(s.noise_los_false_visible),
+      noise_camera_miss=f32(s.noise_camera_miss),
+      noise_camera_range=f32(s.noise_camera_range_m),
+      noise_proximity=f32(s.noise_proximity_m),
+      obstacle_verts=f32(obstacle_array(s)),
+      waypoints=f32(s.goal_waypoints or (s.goal_pos,)),
+      goal_speed=f32(s.goal_speed_m_s),
+      goal_wait=f32(s.goal_wait_distance_m),
   )
 
 

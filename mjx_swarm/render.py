@@ -103,7 +103,7 @@ def geometry(s: config.Scenario, width: int = 640, label: str = "") -> Geometry:
   poly = None
   if s.object_shape != "circle":
     poly = shapes.object_polygon(s.object_shape, s.object_size_m, s.object_aspect,
-                                 s.object_vertices)
+                                 s.shape_vertices)
   return Geometry(
       half_w=0.5 * s.arena_width_m, half_h=0.5 * s.arena_height_m,
       goal_xy=tuple(float(v) for v in s.goal_pos), goal_radius=s.goal_radius_m,

@@ -24,7 +24,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from mjx_swarm import config, controller, metrics, scene
+from mjx_swarm import config, controller, metrics, scene, sensing
 from mjx_swarm import params as params_lib
 
 
@@ -35,6 +35,7 @@ class Carry:
 
   cs: controller.ControllerState
   m: metrics.Metrics
+  goal_s: jax.Array  # () m, how far the moving goal has come along its waypoints
 
 
 def split_qpos(qpos: jax.Array, n_slots: int):
@@ -55,16 +56,59 @@ def control_step(p: params_lib.Params, static: params_lib.Static, carry: Carry,
   """
   robot, obj, obj_z = split_qpos(qpos, static.n_slots)
   finite = jnp.all(jnp.isfinite(qpos)) & jnp.all(jnp.isfinite(qvel))
-  m = metrics.update(p, static, carry.m, obj, obj_z, robot, finite)
+  m = metrics.update(p, static, carry.m, obj, obj_z, robot, finite)  # against the final goal
   safe_robot = jnp.where(jnp.isfinite(robot), robot, 0.0)
   safe_obj = jnp.where(jnp.isfinite(obj), obj, 0.0)
-  obs = controller.observe(p, static, safe_robot, safe_obj)
-  v, w, cs = controller.policy(static)(p, safe_robot, obs, carry.cs)
+  sense_p, goal_s = p, carry.goal_s
+  if static.n_waypoints:  # robots sense the moving goal where it is now
+    goal_now = sensing.point_on_path(p.waypoints, carry.goal_s)
+    sense_p = dataclasses.replace(p, goal_xy=goal_now)
+    go = jnp.linalg.norm(safe_obj[:2] - goal_now) <= p.goal_wait
+    goal_s = jnp.where(go, carry.goal_s + p.goal_speed * p.control_dt, carry.goal_s)
+    goal_s = jnp.minimum(goal_s, sensing.path_length(p.waypoints))
+  cs = carry.cs
+  if static.faults:
+    cs = controller.update_faults(cs, safe_robot, m.steps * p.control_dt)
+  obs = controller.observe(sense_p, static, safe_robot, safe_obj)
+  if static.noise:
+    obs = controller.add_noise(p, obs, cs.key, safe_robot)
+  if static.faults:
+    obs = controller.blind(p, cs, obs, safe_robot)
+  v, w, cs = controller.policy(static)(sense_p, safe_robot, obs, cs)
+  if static.faults:
+    halt = controller.stopped(p, cs)
+    v, w = jnp.where(halt, 0.0, v), jnp.where(halt, 0.0, w)
+    m = dataclasses.replace(m, n_failed=jnp.where(
+        m.done, m.n_failed, jnp.sum(cs.failed).astype(jnp.int32)))
   m = metrics.count_behaviours(p, m, cs.behaviour)
   live = ~m.done
   ctrl = jnp.stack([v, jnp.zeros_like(v), w], axis=1).reshape(-1) * live
   cs = jax.tree_util.tree_map(lambda new, old: jnp.where(live, new, old), cs, carry.cs)
-  return ctrl, Carry(cs=cs, m=m)
+  goal_s = jnp.where(live, goal_s, carry.goal_s)
+  return ctrl, Carry(cs=cs, m=m, goal_s=goal_s)
+
+
+def hold_stopped(mask, pose, qpos, qvel, xp=jnp):
+  """Holds robots stopped by a fault where they failed, as static obstacles.
+
+  Applied after every physics substep on both backends, so a stopped robot's pose never changes
+  whatever pushes it: within a substep it is a heavy body, and then it is put back, at rest.
+
+  Args:
+    mask: (..., n_slots) bool, the stopped robots (``controller.stopped``).
+    pose: (..., n_slots, 3) their poses at the failure.
+    qpos, qvel: (..., nq), (..., nv); robots are the first 3 n_slots coordinates of each.
+    xp: jax.numpy or numpy.
+
+  Returns:
+    (qpos, qvel).
+  """
+  n3 = 3 * mask.shape[-1]
+  m3 = xp.repeat(mask, 3, axis=-1)
+  q = xp.where(m3, pose.reshape(pose.shape[:-2] + (n3,)).astype(qpos.dtype), qpos[..., :n3])
+  v = xp.where(m3, xp.zeros((), qvel.dtype), qvel[..., :n3])
+  return (xp.concatenate([q, qpos[..., n3:]], axis=-1),
+          xp.concatenate([v, qvel[..., n3:]], axis=-1))
 
 
 def record_frame(static: params_lib.Static, carry: Carry, qpos: jax.Array):
@@ -72,7 +116,7 @@ def record_frame(static: params_lib.Static, carry: Carry, qpos: jax.Array):
   robot, obj, _ = split_qpos(qpos, static.n_slots)
   return dict(robot_pose=robot, obj_pose=obj, behaviour=carry.cs.behaviour,
               done=carry.m.done, path_len=carry.m.path_len, ang_err=carry.m.ang_err,
-              steps=carry.m.steps)
+              steps=carry.m.steps, failed=carry.cs.failed, goal_s=carry.goal_s)
 
 
 @dataclasses.dataclass
@@ -137,10 +181,12 @@ def prepare(scenarios: Sequence[config.Scenario], seeds: Sequence[int],
 
 
 def _init_carry(prep: Prepared, static: params_lib.Static) -> Carry:
-  def one(key, qpos):
+  def one(key, qpos, p):
     _, obj, _ = split_qpos(qpos, static.n_slots)
-    return Carry(cs=controller.init_state(static.n_slots, key), m=metrics.init(obj))
-  return jax.vmap(one)(jnp.asarray(prep.keys), jnp.asarray(prep.qpos0, jnp.float32))
+    return Carry(cs=controller.init_state(static.n_slots, key, p), m=metrics.init(obj),
+                 goal_s=jnp.zeros((), jnp.float32))
+  return jax.vmap(one)(jnp.asarray(prep.keys), jnp.asarray(prep.qpos0, jnp.float32),
+                       params_lib.to_device(prep.params))
 
 
 def run(prep: Prepared, *, backend: str = "auto", record_every: int = 0,
@@ -212,6 +258,15 @@ class MujocoStepper:
     self.compile_s = time.perf_counter() - tc
     self.n_steps = 0
 
+  def _substeps(self, live, nstep):
+    try:
+      self.batch.step(ids=live, nstep=nstep)
+    except mujoco.batch.SimulationError:
+      # The engine gave up on an arena (it would reset it): poison its state so that the
+      # metrics record the divergence instead of a silent restart.
+      bad = [i for i in live if self.batch.error(int(i))]
+      self.qpos[bad] = np.nan
+
   def _control(self):
     q = jnp.asarray(self.qpos[self._pad], jnp.float32)
     v = jnp.asarray(self.qvel[self._pad], jnp.float32)
@@ -238,13 +293,15 @@ class MujocoStepper:
       return True
     self.ctrl[:] = np.asarray(u)[: self.n]
     live = np.flatnonzero(~done)
-    try:
-      self.batch.step(ids=live, nstep=self.static.substeps)
-    except mujoco.batch.SimulationError:
-      # The engine gave up on an arena (it would reset it): poison its state so that the
-      # metrics record the divergence instead of a silent restart.
-      bad = [i for i in live if self.batch.error(int(i))]
-      self.qpos[bad] = np.nan
+    if self.static.faults:  # stopped robots are held after every substep
+      cs = self.carry.cs
+      mask = np.asarray(jax.vmap(controller.stopped)(self.params, self._carry.cs))[: self.n]
+      pose = np.asarray(cs.fail_pose)
+      for _ in range(self.static.substeps):
+        self._substeps(live, 1)
+        self.qpos[:], self.qvel[:] = hold_stopped(mask, pose, self.qpos, self.qvel, xp=np)
+    else:
+      self._substeps(live, self.static.substeps)
     self.n_steps += 1
     return False
 
@@ -327,8 +384,16 @@ def make_mjx_chunk(static: params_lib.Static, model_axes, n_steps: int, record_e
   def arena_step(model, p, state):
     data, carry = state
     u, carry = control_step(p, static, carry, data.qpos, data.qvel)
-    stepped = jax.lax.fori_loop(0, static.substeps, lambda _, d: mjx.step(model, d),
-                                data.replace(ctrl=u))
+    if static.faults:  # stopped robots are held after every substep
+      mask, pose = controller.stopped(p, carry.cs), carry.cs.fail_pose
+
+      def substep(_, d):
+        d = mjx.step(model, d)
+        qpos, qvel = hold_stopped(mask, pose, d.qpos, d.qvel)
+        return d.replace(qpos=qpos, qvel=qvel)
+    else:
+      substep = lambda _, d: mjx.step(model, d)
+    stepped = jax.lax.fori_loop(0, static.substeps, substep, data.replace(ctrl=u))
     data = jax.tree_util.tree_map(lambda a, b: jnp.where(carry.m.done, a, b), data, stepped)
     return data, carry
 

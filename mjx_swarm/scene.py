@@ -36,6 +36,9 @@ ROBOT_ROBOT_FRICTION = 0.1  # [assumed] shells slide past each other
 FORWARD_TIME_CONSTANT_S = 0.05  # [assumed] response time of the wheel speed servo
 LATERAL_TIME_CONSTANT_S = 0.01  # [assumed] stiffness of the no-sideways-slip servo
 YAW_TIME_CONSTANT_S = 0.05  # [assumed] response time of the turn-rate servo
+OBSTACLE_HEIGHT_M = 0.3  # [assumed] static obstacles stand taller than any object
+OBSTACLE_FRICTION = 0.3  # [assumed] like a wall
+CIRCLE_HULL_SIDES = 16  # a circle object meets obstacles as this regular polygon (see below)
 
 
 def restitution_to_dampratio(e: float) -> float:
@@ -88,6 +91,10 @@ def start_cells(s: config.Scenario) -> np.ndarray:
   d_obj = np.linalg.norm(cells - np.array(s.object_start), axis=1)
   d_goal = np.linalg.norm(cells - np.array(s.goal_pos), axis=1)
   ok = (d_obj > s.object_radius_m + clear) & (d_goal > s.goal_radius_m + clear)
+  if s.goal_waypoints:
+    ok &= np.linalg.norm(cells - np.array(s.goal_start), axis=1) > s.goal_radius_m + clear
+  for poly in s.obstacles:
+    ok &= np.array([shapes.point_polygon_distance(c_, poly) > clear for c_ in cells], bool)
   cells = cells[ok]
   cells.flags.writeable = False  # cached: shared by every trial of the scenario
   return cells
@@ -158,7 +165,7 @@ def build_xml(s: config.Scenario, n_slots: int) -> str:
     obj_geom = f'type="cylinder" size="{_fmt(s.object_radius_m, 0.5 * h)}"'
   else:
     poly = shapes.object_polygon(s.object_shape, s.object_size_m, s.object_aspect,
-                                 s.object_vertices)
+                                 s.shape_vertices)
     verts = [_fmt(x, y, z) for z in (-0.5 * h, 0.5 * h) for x, y in poly]
     assets = f'<asset><mesh name="object" vertex="{" ".join(verts)}"/></asset>'
     obj_geom = 'type="mesh" mesh="object"'
@@ -200,6 +207,8 @@ def build_xml(s: config.Scenario, n_slots: int) -> str:
   for w in ("wxn", "wxp", "wyn", "wyp"):
     pairs.append(f'<pair geom1="{w}" geom2="object" condim="3" '
                  f'friction="{_fmt(WALL_FRICTION, WALL_FRICTION)}" solref="0.02 {zeta:.9g}"/>')
+  obstacle_assets, obstacle_geoms = _obstacles(s, n_slots, pairs, zeta)
+  assets = assets + obstacle_assets
   ox, oy = s.object_start
   return f"""<mujoco model="mjx_swarm_arena">
   <compiler angle="radian" autolimits="true"/>
@@ -213,15 +222,57 @@ def build_xml(s: config.Scenario, n_slots: int) -> str:
     <geom name="wxp" type="plane" pos="{_fmt(hw, 0, 0)}" zaxis="-1 0 0" size="0 0 1"/>
     <geom name="wyn" type="plane" pos="{_fmt(0, -hh, 0)}" zaxis="0 1 0" size="0 0 1"/>
     <geom name="wyp" type="plane" pos="{_fmt(0, hh, 0)}" zaxis="0 -1 0" size="0 0 1"/>
+    {obstacle_geoms}
     {"".join(robots)}
     <body name="object" pos="{_fmt(0, 0, 0)}">
       <freejoint name="object"/>
       <geom name="object" {obj_geom} mass="{mass:.9g}" rgba="0.2 0.4 0.8 1"/>
+      {_circle_hull_geom(s)}
     </body>
   </worldbody>
   <actuator>{"".join(actuators)}</actuator>
   <contact>{"".join(pairs)}</contact>
 </mujoco>"""
+
+
+def _obstacles(s: config.Scenario, n_slots: int, pairs: list, zeta: float) -> tuple[str, str]:
+  """Assets and world geoms of the static obstacles; appends their contact pairs to ``pairs``.
+
+  Each obstacle is a convex prism (a mesh) standing on the floor, placed at its centroid. It
+  touches every robot slot and the object (a circle object through its polygon hull, since MJX
+  has no cylinder-mesh collision). Without obstacles nothing is added.
+  """
+  if not s.obstacles:
+    return "", ""
+  assets, geoms = [], []
+  h = OBSTACLE_HEIGHT_M
+  fr = _fmt(OBSTACLE_FRICTION, OBSTACLE_FRICTION)
+  for k, poly in enumerate(s.obstacles):
+    v = np.asarray(poly, float)
+    _, c = shapes.polygon_area_centroid(v)
+    verts = " ".join(_fmt(x, y, z) for z in (0.0, h) for x, y in v - c)
+    assets.append(f'<mesh name="obstacle{k}" vertex="{verts}"/>')
+    geoms.append(f'<geom name="obstacle{k}" type="mesh" mesh="obstacle{k}" '
+                 f'pos="{_fmt(c[0], c[1], 0)}" rgba="0.35 0.35 0.35 1"/>')
+    obj = "object_hull" if s.object_shape == "circle" else "object"
+    pairs.append(f'<pair geom1="obstacle{k}" geom2="{obj}" condim="3" friction="{fr}" '
+                 f'solref="0.02 {zeta:.9g}"/>')
+    for i in range(n_slots):
+      pairs.append(f'<pair geom1="robot{i}" geom2="obstacle{k}" condim="3" friction="{fr}"/>')
+  extra = ""
+  if s.object_shape == "circle":
+    r, hh = s.object_radius_m, 0.5 * s.object_height_m
+    a = 2 * np.pi * np.arange(CIRCLE_HULL_SIDES) / CIRCLE_HULL_SIDES
+    verts = " ".join(_fmt(r * np.cos(t), r * np.sin(t), z) for z in (-hh, hh) for t in a)
+    extra = f'<mesh name="object_hull" vertex="{verts}"/>'
+  return "<asset>" + "".join(assets) + extra + "</asset>", "".join(geoms)
+
+
+def _circle_hull_geom(s: config.Scenario) -> str:
+  """A circle object's massless polygon stand-in, used only by its obstacle contact pairs."""
+  if not (s.obstacles and s.object_shape == "circle"):
+    return ""
+  return '<geom name="object_hull" type="mesh" mesh="object_hull" mass="0" rgba="0 0 0 0"/>'
 
 
 def build_model(s: config.Scenario, n_slots: int | None = None) -> mujoco.MjModel:

@@ -110,3 +110,20 @@ def in_camera_cone(p: jax.Array, heading, target: jax.Array, target_radius, cam_
   bearing = angle_wrap(jnp.arctan2(d[1], d[0]) - heading)
   half_width = jnp.arcsin(jnp.clip(target_radius / jnp.maximum(dist, 1e-9), 0.0, 1.0))
   return (dist - target_radius <= cam_range) & (jnp.abs(bearing) <= half_fov + half_width)
+
+
+def path_length(waypoints: jax.Array) -> jax.Array:
+  """Length [m] of the polyline through (k, 2) waypoints."""
+  return jnp.sum(jnp.linalg.norm(jnp.diff(waypoints, axis=0), axis=1))
+
+
+def point_on_path(waypoints: jax.Array, s: jax.Array) -> jax.Array:
+  """The point a distance s [m] along the polyline through (k, 2) waypoints (clamped to it)."""
+  if waypoints.shape[0] == 1:
+    return waypoints[0]
+  seg = jnp.diff(waypoints, axis=0)
+  length = jnp.linalg.norm(seg, axis=1)
+  start = jnp.concatenate([jnp.zeros((1,), length.dtype), jnp.cumsum(length)[:-1]])
+  i = jnp.clip(jnp.sum(s >= start) - 1, 0, seg.shape[0] - 1)
+  frac = jnp.clip((s - start[i]) / jnp.maximum(length[i], 1e-9), 0.0, 1.0)
+  return waypoints[i] + frac * seg[i]

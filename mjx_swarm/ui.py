@@ -211,7 +211,7 @@ def geometry_of(s: config.Scenario) -> dict:
   poly = None
   if s.object_shape != "circle":
     poly = shapes.object_polygon(s.object_shape, s.object_size_m, s.object_aspect,
-                                 s.object_vertices).round(5).tolist()
+                                 s.shape_vertices).round(5).tolist()
   return dict(arena_w=s.arena_width_m, arena_h=s.arena_height_m, goal=list(s.goal_pos),
               goal_r=s.goal_radius_m, obj_poly=poly, obj_r=s.object_radius_m,
               robot_r=s.robot_radius_m, cam_range=s.camera_range_m,
