@@ -34,9 +34,12 @@ def add_scenario_options(parser: argparse.ArgumentParser) -> None:
     if v["type"] == "bool":
       g.add_argument(flag, dest=v["name"], action=argparse.BooleanOptionalAction, default=None,
                      help=help_)
-    elif v["name"] == "object_vertices":
+    elif v["name"] in config.POINT_LIST_FIELDS:
       g.add_argument(flag, dest=v["name"], type=json.loads, default=None,
                      help=help_ + ' As JSON, e.g. "[[0,0],[1,0],[0,1]]".')
+    elif v["name"] in config.POLYGON_LIST_FIELDS:
+      g.add_argument(flag, dest=v["name"], type=json.loads, default=None,
+                     help=help_ + ' As JSON, e.g. "[[[0,-0.3],[0.2,-0.3],[0.2,0.3],[0,0.3]]]".')
     else:
       kind = {"int": int, "float": float}.get(v["type"], str)
       g.add_argument(flag, dest=v["name"], type=kind, default=None, help=help_)

@@ -34,6 +34,9 @@ class Static:
   n_waypoints: int = 0  # moving goal waypoints; 0: a fixed goal
   faults: bool = False  # fault_fraction > 0
   noise: bool = False  # any sensor noise > 0
+  # Mesh geometry (object polygon, obstacles): MJX keeps convex-hull data of each mesh in the
+  # model's structure, so models whose meshes differ cannot share one batch (or program).
+  meshes: tuple = ()
 
   @property
   def is_circle(self) -> bool:
@@ -94,7 +97,20 @@ def static_of(s: config.Scenario, n_slots: int) -> Static:
                 controller=s.controller, substeps=s.substeps,
                 robot_collisions=s.robot_collisions, n_obstacles=len(s.obstacles),
                 n_obstacle_verts=max((len(o) for o in s.obstacles), default=0),
-                n_waypoints=len(s.goal_waypoints or ()), faults=s.faults, noise=s.noise)
+                n_waypoints=len(s.goal_waypoints or ()), faults=s.faults, noise=s.noise,
+                meshes=_meshes(s))
+
+
+def _meshes(s: config.Scenario) -> tuple:
+  """What distinguishes the meshes of ``s``'s model (object polygon and height, obstacles)."""
+  if s.object_shape == "circle" and not s.obstacles:
+    return ()
+  obj = None
+  if s.object_shape != "circle":
+    poly = shapes.object_polygon(s.object_shape, s.object_size_m, s.object_aspect,
+                                 s.shape_vertices)
+    obj = (tuple(map(tuple, poly.round(12).tolist())), s.object_height_m)
+  return (obj, s.object_radius_m if s.obstacles else None, s.object_height_m, s.obstacles)
 
 
 def obstacle_array(s: config.Scenario) -> np.ndarray:

@@ -35,6 +35,8 @@ OBJECT_FILL = (70, 110, 190)
 OBJECT_EDGE = (25, 45, 95)
 OBJECT_MARK = (255, 255, 255)
 TRAIL = (120, 90, 170)
+OBSTACLE_FILL = (150, 150, 150)
+FAILED_ROBOT = (120, 120, 120)  # a robot failed by a fault (fault_fraction)
 ROBOT_EDGE = (20, 20, 20)
 TEXT = (20, 20, 20)
 GRID_GAP = (200, 200, 200)
@@ -80,6 +82,8 @@ class Geometry:
   scale: float  # px per m
   origin: tuple[float, float]  # px of the world origin
   label: str = ""
+  obstacles: tuple = ()  # ((k, 2) m arrays) static obstacles
+  waypoints: np.ndarray | None = None  # (k, 2) m, a moving goal's path; None: a fixed goal
 
   def world_to_px(self, xy) -> np.ndarray:
     """World points [..., 2] (m, y up) to pixel coordinates [..., 2] (col, row; row down)."""
@@ -111,7 +115,22 @@ def geometry(s: config.Scenario, width: int = 640, label: str = "") -> Geometry:
       camera_range=s.camera_range_m, half_fov=0.5 * math.radians(s.camera_fov_deg),
       n_robots=s.n_robots, control_dt=s.substeps * s.dt_s, width=width, height=height,
       header=header, scale=scale,
-      origin=(0.5 * width, header + margin + 0.5 * scale * s.arena_height_m), label=label)
+      origin=(0.5 * width, header + margin + 0.5 * scale * s.arena_height_m), label=label,
+      obstacles=tuple(np.asarray(o, float) for o in s.obstacles),
+      waypoints=None if s.goal_waypoints is None else np.asarray(s.goal_waypoints, float))
+
+
+def goal_at(geom: Geometry, frame: dict) -> tuple[float, float]:
+  """Where the goal is in a frame: along the moving goal's waypoints, else fixed."""
+  if geom.waypoints is None or "goal_s" not in frame:
+    return geom.goal_xy
+  w, s = geom.waypoints, float(frame["goal_s"])
+  for a, b in zip(w[:-1], w[1:], strict=True):
+    n = float(np.linalg.norm(b - a))
+    if s <= n:
+      return tuple(a + (b - a) * (s / max(n, 1e-9)))
+    s -= n
+  return tuple(w[-1])
 
 
 def _font_px(width: int) -> int:
@@ -174,9 +193,16 @@ def draw_frame(geom: Geometry, frame: dict, trail, results: dict | None = None,
   wall = max(2, round(2.5 * k))
   d.rectangle([x0 - wall, y0 - wall, x1 + wall, y1 + wall], fill=WALL)
   d.rectangle([x0, y0, x1, y1], fill=FLOOR)
-  # Goal disc.
-  gx, gy = px(geom.goal_xy)
+  # Obstacles; a moving goal's path and final goal ring; the goal disc.
+  for poly in geom.obstacles:
+    d.polygon([tuple(q) for q in px(poly)], fill=OBSTACLE_FILL, outline=WALL, width=max(1, k))
   gr = geom.goal_radius * sc
+  if geom.waypoints is not None:
+    if len(geom.waypoints) > 1:
+      d.line([tuple(q) for q in px(geom.waypoints)], fill=GOAL_EDGE, width=max(1, k))
+    fx, fy = px(geom.waypoints[-1])
+    d.ellipse([fx - gr, fy - gr, fx + gr, fy + gr], outline=GOAL_EDGE, width=max(1, k))
+  gx, gy = px(goal_at(geom, frame))
   d.ellipse([gx - gr, gy - gr, gx + gr, gy + gr], fill=GOAL_FILL, outline=GOAL_EDGE,
             width=max(1, k))
   # Cones of sight, translucent, under everything that moves.
@@ -226,11 +252,13 @@ def draw_frame(geom: Geometry, frame: dict, trail, results: dict | None = None,
     d.line([tuple(px((ox, oy))), tuple(tip)], fill=OBJECT_MARK, width=max(1, round(1.5 * k)))
   # Robots, coloured by behaviour, with a heading line from the centre past the rim.
   rr = geom.robot_radius * sc
-  for (x, y, th), b, good in zip(robots, beh, ok, strict=True):
+  failed = np.asarray(frame.get("failed", np.zeros(len(ok), bool)))[: geom.n_robots]
+  for (x, y, th), b, good, dead in zip(robots, beh, ok, failed, strict=True):
     if not good:
       continue
     cx, cy = px((x, y))
-    d.ellipse([cx - rr, cy - rr, cx + rr, cy + rr], fill=behaviour_colour(b),
+    d.ellipse([cx - rr, cy - rr, cx + rr, cy + rr],
+              fill=FAILED_ROBOT if dead else behaviour_colour(b),
               outline=ROBOT_EDGE, width=max(1, k // 2))
     hx, hy = px((x + 1.5 * geom.robot_radius * math.cos(th),
                  y + 1.5 * geom.robot_radius * math.sin(th)))
@@ -445,9 +473,9 @@ def scenario_of_row(row) -> config.Scenario:
     if name not in row.index:
       continue
     v = row[name]
-    if name == "object_vertices":
+    if name in config.POINT_LIST_FIELDS + config.POLYGON_LIST_FIELDS:
       if v is None or (isinstance(v, float) and math.isnan(v)) or v == "None":
-        v = None
+        v = () if name in config.POLYGON_LIST_FIELDS else None
       elif isinstance(v, str):
         v = ast.literal_eval(v)
     else:

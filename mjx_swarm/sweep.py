@@ -221,10 +221,28 @@ def _check_variable(where: str, name: str, value):
     if not ok:
       raise SweepError(f"{where}.{name}: expected a list of [x, y] number pairs, got {value!r}")
     return tuple(tuple(float(c) for c in v) for v in value)
+  if name in config.POINT_LIST_FIELDS + config.POLYGON_LIST_FIELDS:
+    return _check_geometry(where, name, value)
   if isinstance(value, (list, tuple)):
     raise SweepError(f"{where}.{name}: expected a single {t}, got the list {value!r} "
                      "(lists of values belong in [axes])")
   return value
+
+
+def _check_geometry(where: str, name: str, value):
+  """goal_waypoints: [[x, y], ...]; obstacles: [[[x, y], ...], ...] (as TOML arrays)."""
+  def points(v):
+    return isinstance(v, (list, tuple)) and all(
+        isinstance(q, (list, tuple)) and len(q) == 2
+        and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in q) for q in v)
+  if name in config.POLYGON_LIST_FIELDS:
+    if not (isinstance(value, (list, tuple)) and all(points(v) for v in value)):
+      raise SweepError(f"{where}.{name}: expected a list of polygons [[x, y], ...], got "
+                       f"{value!r}")
+    return tuple(tuple(tuple(float(c) for c in q) for q in v) for v in value)
+  if not points(value):
+    raise SweepError(f"{where}.{name}: expected a list of [x, y] number pairs, got {value!r}")
+  return tuple(tuple(float(c) for c in q) for q in value)
 
 
 def _variables(where: str, table) -> dict:

@@ -158,9 +158,9 @@ def parse_values(raw: dict) -> dict:
       out[name] = v  # config.make names the unknown variable
       continue
     t = config._type_name(f)
-    if name == "object_vertices":
+    if name in config.POINT_LIST_FIELDS + config.POLYGON_LIST_FIELDS:
       if v is None or (isinstance(v, str) and not v.strip()):
-        out[name] = None
+        out[name] = () if name in config.POLYGON_LIST_FIELDS else None
         continue
       if isinstance(v, str):
         try:
