@@ -27,6 +27,9 @@ BACKENDS = ("auto", "mjx", "mujoco")
 FAULT_KINDS = ("stop", "sensing")
 MAX_OBSTACLES = 8
 MAX_WAYPOINTS = 16
+# Variables whose value is geometry (lists of [x, y] points), given as JSON / TOML arrays.
+POINT_LIST_FIELDS = ("object_vertices", "goal_waypoints")  # ((x, y), ...)
+POLYGON_LIST_FIELDS = ("obstacles",)  # (((x, y), ...), ...)
 NOISE_FIELDS = ("noise_los_false_occluded", "noise_los_false_visible", "noise_camera_miss",
                 "noise_camera_range_m", "noise_proximity_m")
 
