@@ -158,9 +158,9 @@ def parse_values(raw: dict) -> dict:
       out[name] = v  # config.make names the unknown variable
       continue
     t = config._type_name(f)
-    if name == "object_vertices":
+    if name in config.POINT_LIST_FIELDS + config.POLYGON_LIST_FIELDS:
       if v is None or (isinstance(v, str) and not v.strip()):
-        out[name] = None
+        out[name] = () if name in config.POLYGON_LIST_FIELDS else None
         continue
       if isinstance(v, str):
         try:
@@ -211,7 +211,7 @@ def geometry_of(s: config.Scenario) -> dict:
   poly = None
   if s.object_shape != "circle":
     poly = shapes.object_polygon(s.object_shape, s.object_size_m, s.object_aspect,
-                                 s.object_vertices).round(5).tolist()
+                                 s.shape_vertices).round(5).tolist()
   return dict(arena_w=s.arena_width_m, arena_h=s.arena_height_m, goal=list(s.goal_pos),
               goal_r=s.goal_radius_m, obj_poly=poly, obj_r=s.object_radius_m,
               robot_r=s.robot_radius_m, cam_range=s.camera_range_m,
