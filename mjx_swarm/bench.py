@@ -112,6 +112,70 @@ def ceilings(reps: int = 20) -> dict:
               copy_bytes_per_s=bw, matmul_n=n, copy_floats=m)
 
 
+def floor_counts(n_robots: int, **kw) -> dict:
+  """FLOPs and minimum device-memory bytes of one MJX arena-step, from the model's sizes.
+
+  Counted for the dense Newton solver MJX runs (per iteration: the Hessian M + J' D J, its
+  Cholesky factor and solve, the gradient; per line-search step: three cost evaluations over
+  the rows), plus the mass matrix, the constraint Jacobian, narrow phase over every candidate
+  pair, and the controller (sensing is O(n^2) per control step, amortised over the substeps).
+  The byte floor reads and writes each arena's state once (qpos, qvel, ctrl, warm start) and
+  reads the per-arena model fields once; shared model fields are read once per batch.
+  """
+  from mjx_swarm import scene
+  s = _scenario(n_robots, **kw)
+  m = scene.build_model(s, n_robots)
+  nv, nq = m.nv, m.nq
+  n_pairs = m.npair
+  nefc = 3 * min(scene.contact_budget(s, n_robots), n_pairs + 2)  # elliptic condim 3: 3 rows
+  it, ls = m.opt.iterations, m.opt.ls_iterations
+  newton = it * (2 * nefc * nv * nv + nv**3 / 3 + 2 * nv * nv + 8 * nefc * nv)
+  linesearch = it * (2 * nefc * nv + ls * 3 * 12 * nefc)
+  smooth = nv**3 / 3 + 2 * nv * nv + 20 * nefc * nv
+  collision = 100 * n_pairs
+  controller = 60 * n_robots**2 / s.substeps
+  flops = newton + linesearch + smooth + collision + controller
+  bytes_ = 4 * 2 * (nq + 3 * nv + m.nu)
+  return dict(n_robots=n_robots, nv=nv, nefc=nefc, candidate_pairs=n_pairs,
+              newton_iterations=it, ls_iterations=ls, flop_per_arena_step=float(flops),
+              bytes_per_arena_step=float(bytes_),
+              flop_terms=dict(newton=newton, linesearch=linesearch, smooth=smooth,
+                              collision=collision, controller=controller))
+
+
+def summarize(rows: list[dict], ceil: dict | None, table1_wall_s: float | None = None) -> dict:
+  """The issue's summary keys from bench rows (and the ceilings, for the floor)."""
+  mjx = [r for r in rows if r["backend"].startswith("mjx")]
+  base = [r for r in rows if r["backend"] == "mujoco"]
+  by_n = {}
+  for r in mjx:
+    by_n[r["n_robots"]] = max(by_n.get(r["n_robots"], 0.0), r["robot_steps_per_s"])
+  best20 = max((r for r in mjx if r["n_robots"] == 20), key=lambda r: r["robot_steps_per_s"],
+               default=None)
+  cpu20 = max((r["robot_steps_per_s"] for r in base if r["n_robots"] == 20), default=None)
+  out = dict(card=(best20 or (mjx[0] if mjx else {})).get("device"),
+             robot_steps_per_s_20=None if best20 is None else best20["robot_steps_per_s"],
+             best_batch_20=None if best20 is None else best20["batch"],
+             best_backend_20=None if best20 is None else best20["backend"],
+             cpu_baseline_robot_steps_per_s_20=cpu20,
+             cpu_baseline=None if not base else base[0]["device"],
+             ratio_vs_cpu=None if (best20 is None or not cpu20)
+             else best20["robot_steps_per_s"] / cpu20,
+             table1_1000_wall_s=table1_wall_s,
+             robot_steps_per_s_by_n={str(k): v for k, v in sorted(by_n.items())},
+             floor_ratio=None, floor=None, ceilings=ceil)
+  if ceil and best20:
+    f = floor_counts(20)
+    t_flop = f["flop_per_arena_step"] / ceil["matmul_f32_flop_per_s"]
+    t_byte = f["bytes_per_arena_step"] / ceil["copy_bytes_per_s"]
+    measured = 1.0 / best20["arena_steps_per_s"]
+    out.update(floor_ratio=measured / max(t_flop, t_byte), floor=dict(
+        f, floor_s_per_arena_step=max(t_flop, t_byte), flop_time_s=t_flop, byte_time_s=t_byte,
+        bound="arithmetic" if t_flop >= t_byte else "memory",
+        measured_s_per_arena_step=measured))
+  return out
+
+
 def _unroll_choices(choice: str) -> list[bool | None]:
   return {"auto": [None], "unrolled": [True], "stock": [False], "both": [False, True]}[choice]
 
@@ -134,6 +198,8 @@ def register(sub) -> None:
                  help="also measure the device's matmul FLOP/s and copy bandwidth")
   p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
                  help="scenario variable for every case (repeatable), e.g. mjx_contacts=400")
+  p.add_argument("--table1", type=Path, default=None, metavar="DIR",
+                 help="a results folder of sweeps/table1.toml: its wall time goes in the summary")
   p.add_argument("--out", type=Path, default=Path("runs/bench"))
   p.set_defaults(func=cmd_bench)
 
@@ -183,4 +249,18 @@ def cmd_bench(args) -> int:
             show(bench_mjx(n, b, args.steps, unroll=unroll, **kw))
           except Exception as e:  # out of memory at the largest batches: report and go on
             print(f"mjx robots={n} batch={b}: {type(e).__name__}: {str(e)[:200]}", flush=True)
+  wall = None
+  if args.table1 is not None:
+    wall = json.loads((args.table1 / "provenance.json").read_text()).get("wall_s")
+  summary = summarize(rows, ceil, wall)
+  (args.out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+  if summary["floor"]:
+    f = summary["floor"]
+    print(f"floor (20 robots): {f['flop_per_arena_step'] / 1e6:.2f} MFLOP and "
+          f"{f['bytes_per_arena_step']:.0f} B per arena-step -> "
+          f"{f['floor_s_per_arena_step']:.3g} s "
+          f"({f['bound']}); measured {f['measured_s_per_arena_step']:.3g} s = "
+          f"{summary['floor_ratio']:.1f} x the floor", flush=True)
+  if summary["ratio_vs_cpu"]:
+    print(f"best MJX / CPU baseline at 20 robots: {summary['ratio_vs_cpu']:.2f} x", flush=True)
   return 0

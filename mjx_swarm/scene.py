@@ -12,7 +12,7 @@ Physical model (the README's "Physics" section explains each choice):
 - Walls are four planes. The goal is not a collider: it is sensed, and success is geometric.
 - The solver runs a fixed number of iterations (tolerance 0): its stopping test scales with nv,
   so otherwise padding a batch with parked robot slots would change the active arenas' physics.
-  Newton with 8 iterations and 12 line-search steps holds a push of 0.9 mu m g to under 0.3 mm
+  Newton with 8 iterations and 20 line-search steps holds a push of 0.9 mu m g to under 0.3 mm
   of creep in 2 s, as 12 and 20 did, and MJX and the C engine then agree to 0.4 mm over 30
   pushing steps (4 iterations: 1.4 mm). BENCHMARKS.md has the measurements.
 - Contacts are explicit ``<pair>``s, chosen on purpose: robot-object, robot-wall, object-floor,
@@ -157,7 +157,7 @@ def initial_qpos(s: config.Scenario, n_slots: int, rng: np.random.Generator) -> 
 
 
 SOLVER_ITERATIONS = 8  # Newton iterations per step (fixed: tolerance 0)
-LS_ITERATIONS = 12  # line-search steps per Newton iteration
+LS_ITERATIONS = 20  # line-search steps per Newton iteration (12 breaks padding exactness)
 CONTACT_BUDGET_MARGIN = 8  # contacts beyond two per robot slot (floor, walls), and 4 an obstacle
 
 

@@ -407,11 +407,15 @@ def n_devices(backend: str) -> int:
   return len(jax.devices()) if backend == "mjx" else 1
 
 
-def chunk_size(model, backend: str, n_jobs: int, limit: int | None = None) -> int:
-  """Arenas per chunk: what fits in memory (or ``limit``), a multiple of the device count."""
+def chunk_size(model, backend: str, n_jobs: int, limit: int | None = None,
+               share: int = 1) -> int:
+  """Arenas per chunk: what fits in memory (or ``limit``), a multiple of the device count.
+
+  ``share`` chunks run at once (``--concurrent``), so each plans on that share of the memory.
+  """
   nd = n_devices(backend)
   if limit is None:
-    per_device = free_bytes(backend) // max(1, arena_bytes(model, backend))
+    per_device = free_bytes(backend) // max(1, share * arena_bytes(model, backend))
     per_device = int(np.clip(per_device, 1, MAX_ARENAS_PER_DEVICE[backend]))
     limit = per_device * nd
     if backend == "mujoco":
@@ -429,7 +433,7 @@ class Chunk:
 
 
 def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
-         limit: int | None = None) -> list[Chunk]:
+         limit: int | None = None, share: int = 1) -> list[Chunk]:
   """The chunks that run the trials not in ``done``: recorded (trajectory) trials first."""
   chunks = []
   for gi, g in enumerate(groups(sweep)):
@@ -441,7 +445,7 @@ def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
     for jobs, recording in ((rec, True), (rest, False)):
       if not jobs:
         continue
-      size = chunk_size(model, backend, len(jobs), limit)
+      size = chunk_size(model, backend, len(jobs), limit, share)
       for k in range(0, len(jobs), size):
         part = jobs[k: k + size]
         every = 0
@@ -596,6 +600,7 @@ def _is_main_process() -> bool:
 
 def run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv: bool = False,
               force: bool = False, restart: bool = False, chunk: int | None = None,
+              concurrent: int = 1,
               progress_factory: Callable[[int], Callable[[int, int], None]] | None = None,
               log: Callable[[str], None] | None = None) -> SweepRun:
   """Runs every trial of ``sweep`` not already finished in ``out``; writes the results.
@@ -608,6 +613,9 @@ def run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv:
     force: resume although the sweep changed, keeping finished trials still in the sweep.
     restart: discard every result in ``out`` first.
     chunk: arenas per chunk (default: sized to device memory).
+    concurrent: chunks run at once, each driven by its own thread (mjx). A GPU stepping one
+      small batch waits on kernel launches, so the batches of several compile groups (say,
+      the shapes of a Table I sweep) overlap. Results do not depend on it.
     progress_factory: called with the number of trials to run; returns progress(done, total).
     log: called with one-line messages.
 
@@ -620,6 +628,7 @@ def run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv:
     raise SweepError("--force and --restart: give one of them, not both")
   if chunk is not None:
     _check_int("--chunk", chunk, 1)
+  _check_int("--concurrent", concurrent, 1)
   backend = rollout.resolve_backend(sweep.backend if backend is None else backend)
   out = Path(out)
   resolved = sweep.resolved(backend)
@@ -656,7 +665,7 @@ def run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv:
     done = set(zip(kept["point_id"].astype(int), kept["trial"].astype(int), strict=True))
   n_total = len(sweep.points) * sweep.trials
   reused = len(done)
-  chunks = plan(sweep, backend, done, chunk)
+  chunks = plan(sweep, backend, done, chunk, share=concurrent)
   n_todo = n_total - reused
   log(f"sweep {sweep.name}: {len(sweep.points)} points x {sweep.trials} trials = {n_total}; "
       f"{reused} finished on disk, {n_todo} to run in {len(chunks)} chunk(s) on {backend} "
@@ -679,12 +688,27 @@ def run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv:
   group_list = groups(sweep)
   models_cache: dict[int, dict] = {}
   session_frames = []  # what this call ran (what a process other than 0 returns)
-  for c in chunks:
-    if c.group not in models_cache:
-      models_cache = {c.group: _group_models(sweep, group_list[c.group])}
-    offset = ran
-    prog = None if bar is None else (lambda d, _n, o=offset: bar(o + d, n_todo))
-    df, traj, result = run_chunk(sweep, c, backend, models_cache[c.group], prog)
+  def finished_chunks():
+    """(chunk, result of run_chunk) in the order the chunks finish."""
+    nonlocal models_cache
+    if concurrent == 1 or len(chunks) == 1:
+      for c in chunks:
+        if c.group not in models_cache:
+          models_cache = {c.group: _group_models(sweep, group_list[c.group])}
+        prog = None if bar is None else (lambda d, _n, o=ran: bar(o + d, n_todo))
+        yield c, run_chunk(sweep, c, backend, models_cache[c.group], prog)
+      return
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+    pool = ThreadPoolExecutor(max_workers=concurrent, thread_name_prefix="chunk")
+    futures = {pool.submit(lambda c: run_chunk(sweep, c, backend, _group_models(
+        sweep, group_list[c.group])), c): c for c in chunks}
+    try:
+      for f in as_completed(futures):
+        yield futures[f], f.result()
+    finally:
+      pool.shutdown(wait=False, cancel_futures=True)
+
+  for c, (df, traj, result) in finished_chunks():
     df["point_hash"] = df["point_id"].map(hashes)
     if traj is not None:
       traj["point_hash"] = traj["point_id"].map(hashes)
@@ -805,6 +829,9 @@ def register(sub) -> None:
   g.add_argument("--restart", action="store_true", help="discard earlier results in --out")
   p.add_argument("--chunk", type=int, default=None,
                  help="arenas per chunk (default: sized to free device memory)")
+  p.add_argument("--concurrent", type=int, default=1,
+                 help="chunks run at once, one thread each (mjx: overlaps the batches of "
+                 "several compile groups on one GPU)")
   p.add_argument("--quiet", action="store_true", help="no progress bar")
   p.set_defaults(func=cmd_sweep)
   r = sub.add_parser("replay", help="replay one trial of a sweep alone and print its metrics",
@@ -831,10 +858,14 @@ def cmd_sweep(args) -> int:
   log = lambda m: print(m, file=sys.stderr)
   try:
     res = run_sweep(sweep, out, backend=args.backend, csv=args.csv, force=args.force,
-                    restart=args.restart, chunk=args.chunk, progress_factory=factory, log=log)
+                    restart=args.restart, chunk=args.chunk, concurrent=args.concurrent,
+                    progress_factory=factory, log=log)
   except KeyboardInterrupt:
     print(f"\ninterrupted: finished chunks are saved in {out}; run the same command to resume",
           file=sys.stderr)
+    if args.concurrent > 1:  # chunk threads cannot be stopped; do not wait for them
+      sys.stderr.flush()
+      os._exit(130)
     return 130
   print(api.format_summary(res.trials))
   print(per_point_summary(sweep, res.trials))

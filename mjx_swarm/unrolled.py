@@ -16,11 +16,13 @@ It reuses MJX's private solver helpers, so it is tied to the MJX versions it was
 from __future__ import annotations
 
 import contextlib
+import threading
 
 import jax
 import jax.numpy as jnp
 
 CHECKED_MJX = ("3.17.",)  # mujoco-mjx versions whose solver this mirrors
+_LOCK = threading.RLock()  # the patch is module state: one tracing thread holds it at a time
 
 
 def _mjx_version() -> str:
@@ -98,15 +100,18 @@ def _solve_unrolled(m, d):
 def solver(enabled: bool = True):
   """While tracing inside this context, ``mjx.step`` uses the unrolled solver.
 
-  The patch is in force only during tracing; compiled functions keep what they traced.
+  The patch is in force only during tracing; compiled functions keep what they traced. A lock
+  keeps threads that trace concurrently (a sweep's concurrent chunks) from seeing each other's
+  setting.
   """
-  if not (enabled and active()):
-    yield
-    return
-  from mujoco.mjx._src import solver as S
-  saved = S.solve, S._while_loop_scan
-  S.solve, S._while_loop_scan = _solve_unrolled, _while_loop_unrolled
-  try:
-    yield
-  finally:
-    S.solve, S._while_loop_scan = saved
+  with _LOCK:
+    if not (enabled and active()):
+      yield
+      return
+    from mujoco.mjx._src import solver as S
+    saved = S.solve, S._while_loop_scan
+    S.solve, S._while_loop_scan = _solve_unrolled, _while_loop_unrolled
+    try:
+      yield
+    finally:
+      S.solve, S._while_loop_scan = saved

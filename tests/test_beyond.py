@@ -14,9 +14,10 @@ from mjx_swarm import config, controller, params, rollout, scene, sensing, shape
 BASE = dict(n_robots=3, arena_width_m=1.6, arena_height_m=1.2, goal_distance_m=0.9,
             object_size_m=0.3, init_x_min_m=-0.1, init_x_max_m=0.25, init_y_min_m=-0.55,
             init_y_max_m=0.55, timeout_s=6.0)
-# Digests of the recordings and metrics of commit 4033cf5 (before issue 9) for the scenarios of
+# Digests of the recordings and metrics of commit 57ab917 with ls_iterations 20 (the physics of
+# issue 7's solver and contact settings, before issue 9 merged) for the scenarios of
 # test_defaults_are_bit_identical_to_before, on the mujoco backend of this CPU.
-BEFORE = {"seed": "066853f431f25504", "chen2015": "f17ae4e0ffa738dd"}
+BEFORE = {"seed": "993ece5fac643b36", "chen2015": "f17ae4e0ffa738dd"}
 OBSERVE = jax.jit(controller.observe, static_argnums=1)
 NOISE = jax.jit(controller.add_noise)
 BLIND = jax.jit(controller.blind)

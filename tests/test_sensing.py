@@ -7,7 +7,7 @@ import pytest
 
 from mjx_swarm import config, controller, params, sensing, shapes
 
-POLYGONS = [s for s in shapes.SHAPES if s not in ("circle", "polygon")]
+POLYGONS = [s for s in shapes.SHAPES if s not in ("circle", "polygon", "random_polygon")]
 
 
 def _np_segments_intersect(p, q, a, b):
@@ -112,7 +112,7 @@ def test_ray_box_inside_matches_walls():
     assert float(sensing.ray_box_inside(o, u, 2.0, 1.25)) == pytest.approx(want, abs=1e-5)
 
 
-@pytest.mark.parametrize("shape", list(shapes.SHAPES[:-1]))
+@pytest.mark.parametrize("shape", ["circle", *POLYGONS])
 def test_goal_occlusion_of_observe_matches_numpy(shape):
   """observe()'s goal line of sight, for every shape, against the NumPy reference."""
   s = config.make(n_robots=30, object_shape=shape)

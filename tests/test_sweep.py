@@ -114,6 +114,16 @@ def test_padding_matches_unpadded():
       np.testing.assert_allclose(df[c], ref[c], rtol=1e-6, atol=1e-6, err_msg=c)
 
 
+def test_concurrent_chunks_give_the_sequential_results(grid_run, tmp_path):
+  """Chunks run by two threads at once (in whatever order they finish) give the same table."""
+  s, res, _ = grid_run
+  conc = sweep.run_sweep(s, tmp_path / "conc", chunk=3, concurrent=2)
+  assert conc.ran == len(res.trials)
+  cols = ["point_id", "trial", "seed", *METRICS]
+  pd.testing.assert_frame_equal(conc.trials[cols], res.trials[cols])
+  pd.testing.assert_frame_equal(conc.trajectories, res.trajectories)
+
+
 def test_resume_after_crash_loses_and_duplicates_nothing(tmp_path, monkeypatch):
   text = GRID.replace('name = "grid"', 'name = "resume"').replace("trials = 2", "trials = 3")
   s = sweep.load(write(tmp_path, text))
@@ -266,11 +276,19 @@ def test_shipped_sweep_files():
                                t1["rectangle"].object_aspect)
   np.testing.assert_allclose(np.ptp(rect, axis=0), [0.585, 0.135], rtol=1e-9)
   assert {p.scenario.object_shape for p in files["shape"].points} == set(shapes.SHAPES) - {
-      "polygon"}
+      "polygon", "random_polygon"}
   assert len(sweep.groups(files["shape"])) == 6
   counts = [p.scenario.n_robots for p in files["robots"].points]
   assert min(counts) <= 2 and max(counts) >= 100 and len(sweep.groups(files["robots"])) == 1
   assert len({p.scenario.object_size_m for p in files["size"].points}) > 3
   assert len({p.scenario.object_density_kg_m2 for p in files["density"].points}) > 3
-  for f in files.values():
-    assert f.trials >= 1000 and math.isfinite(f.seed)
+  for name, f in files.items():
+    if name == "polygons":  # a cell is (controller, vertex count): 5 polygons x 4 aspects
+      cells = {}
+      for p in f.points:
+        key = (p.scenario.controller, p.scenario.object_polygon_n_vertices)
+        cells[key] = cells.get(key, 0) + f.trials
+      assert min(cells.values()) >= 1000, cells
+    else:
+      assert f.trials >= 1000, name
+    assert math.isfinite(f.seed)
