@@ -132,6 +132,18 @@ def git_commit() -> str:
     return "unknown"
 
 
+def git_dirty() -> bool | None:
+  """Whether tracked files differ from ``git_commit()`` (then the commit alone does not say
+  which code ran); None outside a git checkout."""
+  try:
+    here = Path(__file__).resolve().parent
+    r = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                       capture_output=True, text=True, timeout=10)
+    return None if r.returncode else bool(r.stdout.strip())
+  except (OSError, subprocess.SubprocessError):
+    return None
+
+
 def device_info() -> dict:
   d = jax.devices()
   return {"platform": jax.default_backend(), "kind": d[0].device_kind, "count": len(d),
@@ -144,7 +156,8 @@ def provenance(**extra) -> dict:
     version = md.version("mjx_swarm")
   except md.PackageNotFoundError:
     version = "unknown"
-  return {"package_version": version, "git_commit": git_commit(), "versions": versions(),
+  return {"package_version": version, "git_commit": git_commit(), "git_dirty": git_dirty(),
+          "versions": versions(),
           "device": device_info(), **extra}
 
 

@@ -193,7 +193,7 @@ def register(sub) -> None:
   p.add_argument("--no-mjx", action="store_true", help="only the CPU baseline")
   p.add_argument("--no-baseline", action="store_true", help="only MJX")
   p.add_argument("--solver-loops", choices=("auto", "unrolled", "stock", "both"), default="auto",
-                 help="MJX solver loops: unrolled (default on accelerators) or MJX's own")
+                 help="MJX solver loops: MJX's own (default) or unrolled")
   p.add_argument("--ceilings", action="store_true",
                  help="also measure the device's matmul FLOP/s and copy bandwidth")
   p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",

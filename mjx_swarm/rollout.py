@@ -373,8 +373,9 @@ def mjx_setup(prep: Prepared):
 
 
 def unroll_default() -> bool:
-  """Unroll the solver's loops on accelerators (launch latency), not on CPUs (compile time)."""
-  return jax.default_backend() != "cpu"
+  """The stock solver loops: unrolled, a 20-robot step ran 1.2x faster at 64 arenas on an H200
+  but took 381 s to compile instead of 27 (BENCHMARKS.md), so unrolling is opt-in."""
+  return False
 
 
 def make_mjx_chunk(static: params_lib.Static, model_axes, n_steps: int, record_every: int,
@@ -386,8 +387,9 @@ def make_mjx_chunk(static: params_lib.Static, model_axes, n_steps: int, record_e
   mesh's devices, and the shared model leaves are replicated. Arenas never talk to each other,
   so the partitioned program needs no communication.
 
-  ``unroll`` (default: on accelerators) traces ``mjx.step`` with the solver's loops unrolled
-  (``mjx_swarm.unrolled``): the same function, fewer launches per physics step.
+  ``unroll`` (default off: ``unroll_default``) traces ``mjx.step`` with the solver's loops
+  unrolled (``mjx_swarm.unrolled``): the same function, fewer launches per physics step, a much
+  longer compile.
   """
   from mujoco import mjx
 

@@ -4,10 +4,14 @@
 ``lax.scan`` of ``lax.cond``. Batched by ``vmap``, both already run every arena for the full trip
 count and select (``where``) between the updated and the frozen value. On a GPU each loop trip
 is a separate launch of small kernels plus a device-to-host copy of the loop predicate, and at
-8 Newton iterations x 12 line-search steps that latency, not arithmetic, bounded a physics step
-(BENCHMARKS.md). This module computes the same function with Python-unrolled loops: the same
-body, the same stopping test, the same select, so results equal the stock solver's to float
-rounding (``tests/test_physics.py`` checks it against ``mjx.step``).
+8 Newton iterations x 20 line-search steps that is many trips per physics step. This module
+computes the same function with Python-unrolled loops: the same body, the same stopping test,
+the same select, so results equal the stock solver's to float rounding
+(``tests/test_physics.py`` checks it against ``mjx.step``).
+
+Measured on an H200 (BENCHMARKS.md), 20 robots, 64 arenas: 1.2x the stock step's throughput,
+for a compile of 381 s instead of 27 s. So it is opt-in (``mjx-swarm bench --solver-loops``,
+``rollout.make_mjx_chunk(unroll=True)``).
 
 It reuses MJX's private solver helpers, so it is tied to the MJX versions it was checked on;
 ``active()`` is false on any other, and the rollout then uses the stock solver.
