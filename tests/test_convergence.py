@@ -91,10 +91,10 @@ def test_three_robot_push_converges():
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "measured: the outer robots of the row slide sideways along the object by 2.1 mm "
-    "(dt 0.01 -> 0.005) and 2.7 mm (0.005 -> 0.0025) in 3 s, not shrinking; the object's "
-    "displacement converges (1.2%, then 0.03%). Robot-robot and robot-object friction "
-    "contacts together are not dt-converged."))
+    "measured: the robots of the row end 5.0, 3.0 and 2.1 mm apart at dt 0.01 and 0.005 "
+    "after 3 s (Newton 8 / line search 20; with 12 / 20 the outer ones slid 2.1 mm, then "
+    "2.7 mm at 0.005 -> 0.0025, not shrinking), while the object's displacement converges "
+    "(0.9%). Robot-robot and robot-object friction contacts together are not dt-converged."))
 def test_pushing_robots_positions_converge():
   (qa, a), (qb, _) = _three_robot_push()
   for i in range(3):
