@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis import fidelity, figures, io, stats
+from analysis import beyond, fidelity, figures, io, stats
 
 UNKNOWN = "unknown"
 MAX_POINT_ROWS = 200
@@ -384,6 +384,9 @@ def write_report(
             _effects_markdown(effects),
         ]
         add_figure(fidelity.effects_figure(effects, trials, out, vector), "factor effects")
+    beyond_md, beyond_files = beyond.sections(trials, out, vector, n_boot, seed)
+    md += beyond_md
+    written.extend(beyond_files)
     if notes is not None:
         md += ["## Analysis", "", Path(notes).read_text(encoding="utf-8").strip(), ""]
 
