@@ -673,8 +673,11 @@ def run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv:
       f"n_slots {sweep.n_slots}")
   if writer:
     (out / PARTS).mkdir(parents=True, exist_ok=True)
+  # The code that runs is the code imported now: a resumed or long sweep may finish under
+  # another commit, so each session records its own.
   session = dict(started=_now(), backend=backend, trials_run=0, wall_s=0.0, compile_s=0.0,
-                 device=api.device_info())
+                 device=api.device_info(), git_commit=api.git_commit(),
+                 git_dirty=api.git_dirty())
 
   def save_state():
     if writer:
