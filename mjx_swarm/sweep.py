@@ -598,11 +598,35 @@ def _is_main_process() -> bool:
   return jax.process_index() == 0
 
 
-def run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv: bool = False,
-              force: bool = False, restart: bool = False, chunk: int | None = None,
-              concurrent: int = 1,
-              progress_factory: Callable[[int], Callable[[int, int], None]] | None = None,
-              log: Callable[[str], None] | None = None) -> SweepRun:
+LOCK = ".lock"
+
+
+def run_sweep(sweep: Sweep, out: str | Path, **kw) -> SweepRun:
+  """``_run_sweep`` holding an exclusive lock on ``out``: two sweeps writing one results folder
+  would interleave their parts and state, so a second one is refused. The operating system
+  drops the lock when the process ends, however it ends (Ctrl-C, kill -9)."""
+  import fcntl
+  out = Path(out)
+  if not _is_main_process():
+    return _run_sweep(sweep, out, **kw)
+  out.mkdir(parents=True, exist_ok=True)
+  with open(out / LOCK, "a+") as f:
+    try:
+      fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+      raise SweepError(f"--out: {out} is in use by another running sweep (it holds {out / LOCK}); "
+                       "wait for it to finish or choose another --out") from None
+    try:
+      return _run_sweep(sweep, out, **kw)
+    finally:
+      fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv: bool = False,
+               force: bool = False, restart: bool = False, chunk: int | None = None,
+               concurrent: int = 1,
+               progress_factory: Callable[[int], Callable[[int, int], None]] | None = None,
+               log: Callable[[str], None] | None = None) -> SweepRun:
   """Runs every trial of ``sweep`` not already finished in ``out``; writes the results.
 
   Args:

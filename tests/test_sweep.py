@@ -124,6 +124,19 @@ def test_concurrent_chunks_give_the_sequential_results(grid_run, tmp_path):
   pd.testing.assert_frame_equal(conc.trajectories, res.trajectories)
 
 
+def test_a_second_sweep_into_a_busy_folder_is_refused(tmp_path):
+  """While one process holds the results folder, another sweep into it stops before running."""
+  import fcntl
+  s = sweep.load(write(tmp_path, GRID))
+  out = tmp_path / "busy"
+  out.mkdir()
+  with open(out / sweep.LOCK, "a+") as f:  # as a running sweep holds it
+    fcntl.flock(f, fcntl.LOCK_EX)
+    with pytest.raises(sweep.SweepError, match="--out: .* in use by another running sweep"):
+      sweep.run_sweep(s, out)
+  assert not (out / "parts").exists()
+
+
 def test_resume_after_crash_loses_and_duplicates_nothing(tmp_path, monkeypatch):
   text = GRID.replace('name = "grid"', 'name = "resume"').replace("trials = 2", "trials = 3")
   s = sweep.load(write(tmp_path, text))
