@@ -24,6 +24,9 @@ CONDITION_KEYS = ["controller", "object_shape"]
 # determined by size/density instead of being taken as an axis of its own.
 AXIS_FIRST = ("n_robots", "object_size_m", "object_density_kg_m2")
 AXIS_LAST = ("object_mass_kg", "object_area_m2")
+# Identifiers, not quantities: a curve against a generator seed means nothing (the polygons
+# study aggregates over it instead).
+NOT_AXES = ("object_polygon_seed",)
 REFERENCE_DIR = Path(__file__).with_name("reference")
 REAL_TABLE1 = "chen2015_table1_real.csv"
 SEED_TABLE1 = "seed_sim_table1.csv"
@@ -331,7 +334,7 @@ def sweep_axes(trials: pd.DataFrame) -> list[str]:
     numeric = [
         c
         for c in points.columns
-        if c not in io.POINT_KEYS + CONDITION_KEYS
+        if c not in [*io.POINT_KEYS, *CONDITION_KEYS, *NOT_AXES]
         and pd.api.types.is_numeric_dtype(points[c])
         and not pd.api.types.is_bool_dtype(points[c])
     ]

@@ -472,6 +472,9 @@ def test_sweep_axes_follow_independent_parameters(trials):
     assert stats.sweep_axes(grid.assign(source="x")) == ["n_robots", "object_size_m"]
     single = trials[trials["object_size_m"] == SIZES_M[0]]
     assert stats.sweep_axes(single.assign(source="x")) == []
+    # A generator seed that varies between points is an identifier, never an axis.
+    seeded = grid.assign(object_polygon_seed=grid["point_id"] % 3)
+    assert stats.sweep_axes(seeded.assign(source="x")) == ["n_robots", "object_size_m"]
 
 
 def test_markdown_table_escapes_and_aligns():
