@@ -139,6 +139,21 @@ def test_object_mass_is_density_times_area():
     assert m.body_mass[m.body("object").id] == pytest.approx(s.object_density_kg_m2 * area)
 
 
+def _two_robots(seed: int, gap: float | None, ctrl, y: float = 0.0):
+  """A small 2-robot arena; with ``gap``, robot 0 faces the object ``gap`` m behind it."""
+  s = config.make(n_robots=2, arena_width_m=1.6, arena_height_m=1.2, goal_distance_m=0.9,
+                  object_size_m=0.3, init_x_min_m=-0.75, init_x_max_m=-0.5,
+                  init_y_min_m=-0.5, init_y_max_m=0.5)
+  m = scene.build_model(s, 2)
+  d = mujoco.MjData(m)
+  d.qpos[:] = scene.initial_qpos(s, 2, np.random.default_rng(seed))
+  if gap is not None:
+    d.qpos[0] = s.object_start[0] - s.object_radius_m - s.robot_radius_m - gap
+    d.qpos[1:3] = [y, 0.0]
+  d.ctrl[:] = ctrl
+  return m, d
+
+
 @pytest.mark.parametrize("contact", [False, True])
 def test_mjx_step_matches_cpu_mujoco(contact):
   """Same MJCF, same start: MJX's JAX backend and MuJoCo's C engine agree over 30 steps.
@@ -148,16 +163,7 @@ def test_mjx_step_matches_cpu_mujoco(contact):
   to a millimetre and headings to a hundredth of a radian.
   """
   from mujoco import mjx
-  s = config.make(n_robots=2, arena_width_m=1.6, arena_height_m=1.2, goal_distance_m=0.9,
-                  object_size_m=0.3, init_x_min_m=-0.75, init_x_max_m=-0.5,
-                  init_y_min_m=-0.5, init_y_max_m=0.5)
-  m = scene.build_model(s, 2)
-  d = mujoco.MjData(m)
-  d.qpos[:] = scene.initial_qpos(s, 2, np.random.default_rng(1))
-  if contact:
-    d.qpos[0] = s.object_start[0] - s.object_radius_m - s.robot_radius_m - 0.01
-    d.qpos[1:3] = [0.0, 0.0]
-  d.ctrl[:] = [0.12, 0.0, 0.5, 0.1, 0.0, -0.5]
+  m, d = _two_robots(1, gap=0.01 if contact else None, ctrl=[0.12, 0.0, 0.5, 0.1, 0.0, -0.5])
   mx = mjx.put_model(m)
   dx = mjx.put_data(m, d)
   step = jax.jit(lambda dx: jax.lax.fori_loop(0, 30, lambda _, x: mjx.step(mx, x), dx))
@@ -196,15 +202,7 @@ def test_unrolled_solver_computes_what_mjx_step_computes():
   from mjx_swarm import unrolled
   if not unrolled.active():
     pytest.skip(f"unrolled solver not checked for mujoco-mjx {unrolled._mjx_version()}")
-  s = config.make(n_robots=2, arena_width_m=1.6, arena_height_m=1.2, goal_distance_m=0.9,
-                  object_size_m=0.3, init_x_min_m=-0.75, init_x_max_m=-0.5,
-                  init_y_min_m=-0.5, init_y_max_m=0.5)
-  m = scene.build_model(s, 2)
-  d = mujoco.MjData(m)
-  d.qpos[:] = scene.initial_qpos(s, 2, np.random.default_rng(3))
-  d.qpos[0] = s.object_start[0] - s.object_radius_m - s.robot_radius_m - 0.005  # pushing
-  d.qpos[1:3] = [0.02, 0.0]
-  d.ctrl[:] = [0.12, 0.0, 0.3, 0.1, 0.0, -0.5]
+  m, d = _two_robots(3, gap=0.005, y=0.02, ctrl=[0.12, 0.0, 0.3, 0.1, 0.0, -0.5])  # pushing
   mx, dx = mjx.put_model(m), mjx.put_data(m, d)
 
   def steps(dx):
