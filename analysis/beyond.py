@@ -406,17 +406,8 @@ def _curves(
         xs = line[x] * 10**shift if log else line[x] + shift
         colours[key] = f"C{i % 10}"
         for ax, metric in zip(panels, metrics, strict=True):
-            s = figures._ci_series(line, metric, _line_label(named, varying), colours[key])
-            ax.errorbar(
-                xs,
-                s["mean"],
-                yerr=s["err"],
-                color=s["colour"],
-                label=s["label"],
-                marker="o",
-                markersize=3,
-                capsize=2,
-                linewidth=1,
+            figures.ci_errorbar(
+                ax, xs, figures._ci_series(line, metric, _line_label(named, varying), colours[key])
             )
             if log:
                 ax.set_xscale("log")

@@ -371,17 +371,10 @@ def arena_figure(trials: pd.DataFrame, out: Path, vector: str) -> list[Path]:
             line = line.sort_values(x_axis)
             label = f"{figures.axis_label(line_axis)} = {value:g}"
             for row, metric in enumerate(("time_s", "success_rate")):
-                s = figures._ci_series(line, metric, label, f"C{i % 10}")
-                axes[2 * row + col].errorbar(
+                figures.ci_errorbar(
+                    axes[2 * row + col],
                     line[x_axis],
-                    s["mean"],
-                    yerr=s["err"],
-                    color=s["colour"],
-                    marker="o",
-                    markersize=3,
-                    capsize=2,
-                    linewidth=1,
-                    label=label,
+                    figures._ci_series(line, metric, label, f"C{i % 10}"),
                 )
         for row, metric in enumerate(("time_s", "success_rate")):
             ax = axes[2 * row + col]

@@ -137,6 +137,21 @@ def _series(label: str, mean, err, colour: str) -> dict:
     }
 
 
+def ci_errorbar(ax, x, series: dict) -> None:
+    """One mean ± 95% CI line (a `_ci_series` result) in the house style."""
+    ax.errorbar(
+        x,
+        series["mean"],
+        yerr=series["err"],
+        color=series["colour"],
+        label=series["label"],
+        marker="o",
+        markersize=3,
+        capsize=2,
+        linewidth=1,
+    )
+
+
 def _ci_series(rows: pd.DataFrame, metric: str, label: str, colour: str) -> dict:
     scale = DISPLAY[metric][2]
     mean = rows[f"{metric}_mean"] * scale
@@ -268,18 +283,7 @@ def sweep_curves(
         line = line.sort_values(axis)
         x = line[axis] + (i - (len(lines) - 1) / 2) * 0.01 * span
         for ax, metric in zip(panels, stats.TABLE1_METRICS, strict=True):
-            s = _ci_series(line, metric, label or "all trials", f"C{i % 10}")
-            ax.errorbar(
-                x,
-                s["mean"],
-                yerr=s["err"],
-                color=s["colour"],
-                label=s["label"],
-                marker="o",
-                markersize=3,
-                capsize=2,
-                linewidth=1,
-            )
+            ci_errorbar(ax, x, _ci_series(line, metric, label or "all trials", f"C{i % 10}"))
     for ax, metric in zip(panels, stats.TABLE1_METRICS, strict=True):
         ax.set_ylabel(metric_label(metric))
     for ax in panels[2:]:
