@@ -297,15 +297,13 @@ def table1_boxplots(trials: pd.DataFrame, out: Path, vector: str) -> list[Path]:
                 cell = ok.loc[(ok["controller"] == controller) & (ok["object_shape"] == shape)]
                 values = cell[metric].dropna().to_numpy(dtype=float) * scale
                 if values.size:
-                    ax.boxplot(
+                    figures.styled_boxplot(
+                        ax,
                         [values],
-                        positions=[j + (i - (slots - 1) / 2) * width],
-                        widths=0.9 * width,
-                        patch_artist=True,
-                        manage_ticks=False,
-                        boxprops={"facecolor": colours[controller]},
-                        medianprops={"color": "black"},
-                        flierprops={"markersize": 1.5},
+                        [j + (i - (slots - 1) / 2) * width],
+                        0.9 * width,
+                        colours[controller],
+                        1.5,
                     )
         for k, (label, (name, colour, marker)) in enumerate(refs.items()):
             ref = stats.reference_stats(name)

@@ -137,6 +137,20 @@ def _series(label: str, mean, err, colour: str) -> dict:
     }
 
 
+def styled_boxplot(ax, data, positions, widths, colour, flier_size: float) -> None:
+    """Box plots in the house style: filled with ``colour``, black medians, small fliers."""
+    ax.boxplot(
+        data,
+        positions=positions,
+        widths=widths,
+        patch_artist=True,
+        manage_ticks=False,
+        boxprops={"facecolor": colour},
+        medianprops={"color": "black"},
+        flierprops={"markersize": flier_size},
+    )
+
+
 def ci_errorbar(ax, x, series: dict) -> None:
     """One mean ± 95% CI line (a `_ci_series` result) in the house style."""
     ax.errorbar(
@@ -320,16 +334,7 @@ def box_plots(trials: pd.DataFrame, out: Path, vector: str) -> list[Path]:
                     data.append(values)
                     positions.append(j + (i - (len(controllers) - 1) / 2) * width)
             if data:
-                ax.boxplot(
-                    data,
-                    positions=positions,
-                    widths=0.9 * width,
-                    patch_artist=True,
-                    manage_ticks=False,
-                    boxprops={"facecolor": colours[controller]},
-                    medianprops={"color": "black"},
-                    flierprops={"markersize": 2},
-                )
+                styled_boxplot(ax, data, positions, 0.9 * width, colours[controller], 2)
         ax.set_ylabel(metric_label(metric))
     axes[-1].set_xticks(np.arange(len(shapes)), [s.replace("_", " ") for s in shapes])
     handles = [Patch(color=colours[c]) for c in controllers]

@@ -112,6 +112,12 @@ def ceilings(reps: int = 20) -> dict:
               copy_bytes_per_s=bw, matmul_n=n, copy_floats=m)
 
 
+def _mjx_rows(m) -> int:
+  """Constraint rows MJX's solver carries for this model (the contact budget x condim)."""
+  from mujoco import mjx
+  return int(jax.eval_shape(mjx.make_data, mjx.put_model(m))._impl.efc_J.shape[0])
+
+
 def floor_counts(n_robots: int, **kw) -> dict:
   """FLOPs and minimum device-memory bytes of one MJX arena-step, from the model's sizes.
 
@@ -127,7 +133,7 @@ def floor_counts(n_robots: int, **kw) -> dict:
   m = scene.build_model(s, n_robots)
   nv, nq = m.nv, m.nq
   n_pairs = m.npair
-  nefc = 3 * min(scene.contact_budget(s, n_robots), n_pairs + 2)  # elliptic condim 3: 3 rows
+  nefc = _mjx_rows(m)
   it, ls = m.opt.iterations, m.opt.ls_iterations
   newton = it * (2 * nefc * nv * nv + nv**3 / 3 + 2 * nv * nv + 8 * nefc * nv)
   linesearch = it * (2 * nefc * nv + ls * 3 * 12 * nefc)
