@@ -124,12 +124,15 @@ def versions() -> dict[str, str]:
 
 
 def git_commit() -> str:
+  """The checkout's commit. In a copy of the tree without its .git (a remote machine, say):
+  ``$MJX_SWARM_GIT_COMMIT``, set by whoever copied it, else "unknown"."""
+  fallback = os.environ.get("MJX_SWARM_GIT_COMMIT", "unknown")
   try:
     here = Path(__file__).resolve().parent
     return subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
-                          text=True, timeout=5).stdout.strip() or "unknown"
+                          text=True, timeout=5).stdout.strip() or fallback
   except (OSError, subprocess.SubprocessError):
-    return "unknown"
+    return fallback
 
 
 def git_dirty() -> bool | None:

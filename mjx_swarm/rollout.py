@@ -181,18 +181,25 @@ def prepare(scenarios: Sequence[config.Scenario], seeds: Sequence[int],
                   qpos0=qpos0, keys=keys)
 
 
+def _one_carry(static: params_lib.Static, key, qpos, p) -> Carry:
+  """The initial carry of one arena."""
+  _, obj, _ = split_qpos(qpos, static.n_slots)
+  return Carry(cs=controller.init_state(static.n_slots, key, p), m=metrics.init(obj),
+               goal_s=jnp.zeros((), jnp.float32), overflow=jnp.array(0, jnp.int32))
+
+
 def _init_carry(prep: Prepared, static: params_lib.Static) -> Carry:
-  def one(key, qpos, p):
-    _, obj, _ = split_qpos(qpos, static.n_slots)
-    return Carry(cs=controller.init_state(static.n_slots, key, p), m=metrics.init(obj),
-                 goal_s=jnp.zeros((), jnp.float32), overflow=jnp.array(0, jnp.int32))
-  return jax.vmap(one)(jnp.asarray(prep.keys), jnp.asarray(prep.qpos0, jnp.float32),
-                       params_lib.to_device(prep.params))
+  return jax.vmap(lambda k, q, p: _one_carry(static, k, q, p))(
+      jnp.asarray(prep.keys), jnp.asarray(prep.qpos0, jnp.float32),
+      params_lib.to_device(prep.params))
 
 
 def run(prep: Prepared, *, backend: str = "auto", record_every: int = 0,
-        chunk_steps: int = 100, progress: Callable[[int, int], None] | None = None) -> Result:
-  """Runs every arena of a prepared batch to success, timeout or divergence.
+        chunk_steps: int = 100, progress: Callable[[int, int], None] | None = None,
+        pool: int | None = None,
+        on_finished: Callable[[np.ndarray, dict[str, np.ndarray]], None] | None = None,
+        record_arenas: int | None = None) -> Result:
+  """Runs every trial (arena) of a prepared batch to success, timeout or divergence.
 
   Args:
     prep: from ``prepare``.
@@ -200,18 +207,42 @@ def run(prep: Prepared, *, backend: str = "auto", record_every: int = 0,
     record_every: record a frame every this many control steps (0: no recording).
     chunk_steps: control steps per jitted chunk (mjx) between progress checks.
     progress: called as progress(n_done, n_arenas) after each chunk.
+    pool: arena slots stepped at once, default all. With fewer slots than trials, a slot
+      whose trial has finished takes the next waiting trial (mjx: ``make_refill``; mujoco:
+      ``MujocoStepper.refill``, without recording), so that the device steps live trials
+      instead of finished ones: trial lengths vary from seconds to the timeout. A trial's
+      result does not depend on the pool (``tests/test_rollout.py``).
+    on_finished: called as on_finished(indices, table) with the indices of trials that have
+      just finished and their metric columns (mjx: after each chunk; mujoco: at the end).
+    record_arenas: (mjx) record only the first that many trials (default: all). In a pool
+      they start in the first slots; a recorded trial's frames after its end repeat its last
+      frame, as a finished arena's do.
 
   Returns:
-    A ``Result``.
+    A ``Result``, its table in the order of ``prep``'s arenas.
   """
   backend = resolve_backend(backend)
-  fn = _run_mjx if backend == "mjx" else _run_mujoco
-  return fn(prep, record_every=record_every, chunk_steps=chunk_steps, progress=progress)
+  if backend == "mjx":
+    return _run_mjx(prep, record_every=record_every, chunk_steps=chunk_steps,
+                    progress=progress, pool=pool, on_finished=on_finished,
+                    record_arenas=record_arenas)
+  n = len(prep.model_index)
+  if pool is not None and int(pool) < n and not record_every:
+    return _run_mujoco_pool(prep, int(pool), progress=progress, on_finished=on_finished)
+  res = _run_mujoco(prep, record_every=record_every, progress=progress)
+  if on_finished is not None:
+    on_finished(np.arange(len(prep.model_index)), res.table)
+  return res
+
+
+def _table(m: metrics.Metrics, overflow, p: params_lib.Params) -> dict[str, np.ndarray]:
+  table = metrics.to_table(m, p)
+  table["contact_overflow_steps"] = np.asarray(overflow).astype(np.int64)
+  return table
 
 
 def _finish(prep, carry, frames, compile_s, t0, backend):
-  table = metrics.to_table(carry.m, prep.params)
-  table["contact_overflow_steps"] = np.asarray(carry.overflow).astype(np.int64)
+  table = _table(carry.m, carry.overflow, prep.params)
   rec = None
   if frames:
     rec = {k: np.stack([f[k] for f in frames]) for k in frames[0]}
@@ -251,14 +282,45 @@ class MujocoStepper:
         prep, params=jax.tree_util.tree_map(lambda x: np.asarray(x)[self._pad], prep.params),
         keys=prep.keys[self._pad], qpos0=prep.qpos0[self._pad])
     self.params = params_lib.to_device(padded.params)
+    # What refill needs of each slot's trial: its params, raw key, start pose and model.
+    self._host = dict(params=jax.tree_util.tree_map(np.array, prep.params),
+                      keys=np.array(prep.keys), qpos0=np.array(prep.qpos0),
+                      model=np.array(prep.model_index))
     static = self.static
     self._step = jax.jit(jax.vmap(lambda p, c, q, v: control_step(p, static, c, q, v)))
+    self._fresh = jax.jit(
+        lambda carry, keys, qpos, p, mask: jax.tree_util.tree_map(
+            lambda new, old: jnp.where(mask.reshape(mask.shape + (1,) * (old.ndim - 1)),
+                                       new, old),
+            jax.vmap(lambda k, q, pp: _one_carry(static, k, q, pp))(keys, qpos, p), carry))
     self._frame = jax.jit(jax.vmap(lambda c, q: record_frame(static, c, q)))
     self._carry = _init_carry(padded, static)
     tc = time.perf_counter()
     self._control()  # compiles; the carry it returns is discarded
     self.compile_s = time.perf_counter() - tc
     self.n_steps = 0
+
+  def refill(self, slots: np.ndarray, source: Prepared, ids: np.ndarray) -> None:
+    """Slots ``slots`` start trials ``ids`` of ``source`` (a batch of the same models and
+    static configuration) from their beginning: model, physics state, params and controller
+    carry become those of a batch that starts with them."""
+    slots, ids = np.asarray(slots), np.asarray(ids)
+    h = self._host
+    self.batch.reset(ids=slots, stage=mujoco.mjtStage.mjSTAGE_NONE)
+    for key in ("keys", "qpos0"):
+      h[key][slots] = getattr(source, key)[ids]
+    jax.tree_util.tree_map(lambda dst, src: dst.__setitem__(slots, np.asarray(src)[ids]),
+                           h["params"], source.params)
+    if len(self.prep.models) > 1:
+      h["model"][slots] = source.model_index[ids]
+      self.batch.set_models([self.prep.models[i] for i in h["model"]])
+    self.qpos[slots] = h["qpos0"][slots]
+    self.qvel[slots] = 0.0
+    pad = self._pad
+    self.params = params_lib.to_device(jax.tree_util.tree_map(lambda x: x[pad], h["params"]))
+    self._carry = self._fresh(self._carry, jnp.asarray(h["keys"][pad]),
+                              jnp.asarray(h["qpos0"][pad], jnp.float32), self.params,
+                              jnp.asarray(np.isin(pad, slots)))
 
   def _substeps(self, live, nstep):
     try:
@@ -281,7 +343,7 @@ class MujocoStepper:
 
   @property
   def done(self) -> np.ndarray:
-    return np.asarray(self.carry.m.done)
+    return np.asarray(self._carry.m.done)[: self.n]  # one transfer, no per-leaf slicing
 
   def frame(self) -> dict[str, np.ndarray]:
     """The current state of every arena, as ``record_frame`` gives it."""
@@ -308,8 +370,7 @@ class MujocoStepper:
     return False
 
 
-def _run_mujoco(prep: Prepared, *, record_every, chunk_steps, progress) -> Result:
-  del chunk_steps
+def _run_mujoco(prep: Prepared, *, record_every, progress) -> Result:
   st = MujocoStepper(prep)
   n = len(prep.model_index)
   frames = []
@@ -328,12 +389,67 @@ def _run_mujoco(prep: Prepared, *, record_every, chunk_steps, progress) -> Resul
   return _finish(prep, st.carry, frames, st.compile_s, st.t0, "mujoco")
 
 
+REFILL_EVERY = 10  # mujoco pool: control steps between refills
+
+
+def _run_mujoco_pool(prep: Prepared, pool: int, *, progress, on_finished) -> Result:
+  """The C engine with ``pool`` slots: every ``REFILL_EVERY`` control steps, slots whose trial
+  has ended start the next waiting trials (``MujocoStepper.refill``)."""
+  n = len(prep.model_index)
+  first = np.arange(pool)
+  st = MujocoStepper(dataclasses.replace(
+      prep, params=_take(prep.params, first), model_index=prep.model_index[first],
+      qpos0=prep.qpos0[first], keys=prep.keys[first]))
+  slot_trial, waiting, finished, max_steps = first.copy(), pool, 0, 0
+  columns: dict[str, np.ndarray] = {}
+  while True:
+    for _ in range(REFILL_EVERY):
+      if st.advance():
+        break
+    ended = np.flatnonzero(st.done & (slot_trial >= 0))
+    if ended.size:
+      ids = slot_trial[ended]
+      carry = _take(jax.tree_util.tree_map(np.asarray, st._carry), ended)
+      table = _table(carry.m, carry.overflow, _take(prep.params, ids))
+      for k, v in table.items():
+        if k not in columns:
+          columns[k] = np.empty((n,) + v.shape[1:], v.dtype)
+        columns[k][ids] = v
+      max_steps = max(max_steps, int(np.max(carry.m.steps)))
+      finished += ended.size
+      slot_trial[ended] = -1
+      if on_finished is not None:
+        on_finished(ids, table)
+      new = ended[: max(0, min(ended.size, n - waiting))]
+      if new.size:
+        slot_trial[new] = np.arange(waiting, waiting + new.size)
+        st.refill(new, prep, slot_trial[new])
+        waiting += new.size
+    if progress:
+      progress(finished, n)
+    if (slot_trial < 0).all():
+      break
+  return Result(table=columns, recording=None, compile_s=st.compile_s,
+                wall_s=time.perf_counter() - st.t0, backend="mujoco", n_control_steps=max_steps)
+
+
 def batched_mjx_model(models: Sequence[mujoco.MjModel], index: np.ndarray):
   """One mjx.Model for many arenas, and its vmap in_axes tree.
 
   Leaves that differ between the models (masses, sizes, friction, parked slots...) are stacked
   and gathered per arena (in_axes 0); the rest are shared (in_axes None). Models must share one
   structure, which ``prepare`` guarantees by building them from one static configuration.
+  """
+  stacks, axes = model_stacks(models)
+  return gather_model(stacks, axes, jnp.asarray(index)), axes
+
+
+def model_stacks(models: Sequence[mujoco.MjModel]):
+  """The mjx.Models of distinct scenarios: leaves they share once, the others stacked.
+
+  Returns:
+    (stacks, axes): an mjx.Model whose leaves with axis 0 in ``axes`` are stacked over the
+    models (leading axis: model), and the in_axes tree (None: shared leaf).
   """
   from mujoco import mjx
 
@@ -348,14 +464,20 @@ def batched_mjx_model(models: Sequence[mujoco.MjModel], index: np.ndarray):
     vals = [leaf] + [o[0][i] for o in others]
     same = all(v.shape == leaf.shape and np.array_equal(np.asarray(v), np.asarray(leaf))
                for v in vals[1:])
-    if same:
-      leaves.append(leaf)
-      axes.append(None)
-    else:
-      leaves.append(jnp.stack(vals)[jnp.asarray(index)])
-      axes.append(0)
+    leaves.append(leaf if same else jnp.stack(vals))
+    axes.append(None if same else 0)
   return (jax.tree_util.tree_unflatten(treedef, leaves),
           jax.tree_util.tree_unflatten(treedef, axes))
+
+
+def _is_none(a):
+  return a is None
+
+
+def gather_model(stacks, axes, index):
+  """The batched mjx.Model of arenas using models ``index`` (ints) of ``model_stacks``."""
+  return jax.tree_util.tree_map(lambda a, x: x if a is None else x[index], axes, stacks,
+                                is_leaf=_is_none)
 
 
 def mjx_setup(prep: Prepared):
@@ -379,13 +501,16 @@ def unroll_default() -> bool:
 
 
 def make_mjx_chunk(static: params_lib.Static, model_axes, n_steps: int, record_every: int,
-                   mesh=None, unroll: bool | None = None):
+                   mesh=None, unroll: bool | None = None, record_slots: int | None = None):
   """A jitted function advancing every arena by ``n_steps`` control steps.
 
   With a ``mesh`` (a 1-D ``jax.sharding.Mesh`` with axis "arena"), the arena axis of the params,
   the state, the per-arena model leaves (in_axes 0) and the recorded frames is sharded over the
   mesh's devices, and the shared model leaves are replicated. Arenas never talk to each other,
   so the partitioned program needs no communication.
+
+  ``record_slots`` (default all) records frames of the first that many arenas only; their
+  frames are then replicated over a mesh's devices.
 
   ``unroll`` (default off: ``unroll_default``) traces ``mjx.step`` with the solver's loops
   unrolled (``mjx_swarm.unrolled``): the same function, fewer launches per physics step, a much
@@ -421,7 +546,11 @@ def make_mjx_chunk(static: params_lib.Static, model_axes, n_steps: int, record_e
 
   def chunk(model, p, state):
     def body(state, k):
-      out = frame(state[1], state[0].qpos) if record_every else None
+      out = None
+      if record_every:
+        out = frame(state[1], state[0].qpos)
+        if record_slots is not None:
+          out = jax.tree_util.tree_map(lambda x: x[:record_slots], out)
       return batched(model, p, state), out
     with unrolled.solver(unroll):
       return jax.lax.scan(body, state, jnp.arange(n_steps))
@@ -433,35 +562,87 @@ def make_mjx_chunk(static: params_lib.Static, model_axes, n_steps: int, record_e
   arena, shared = NamedSharding(mesh, P("arena")), NamedSharding(mesh, P())
   model_sharding = jax.tree_util.tree_map(lambda a: shared if a is None else arena, model_axes,
                                           is_leaf=lambda a: a is None)
-  frames = NamedSharding(mesh, P(None, "arena")) if record_every else None
+  frames = None
+  if record_every:
+    frames = NamedSharding(mesh, P() if record_slots is not None else P(None, "arena"))
   return jax.jit(chunk, donate_argnums=(2,), in_shardings=(model_sharding, arena, arena),
                  out_shardings=(arena, frames))
 
 
-def _run_mjx(prep: Prepared, *, record_every, chunk_steps, progress) -> Result:
-  """The mjx path. With several devices, the arena axis is sharded over all of them.
+def make_refill(static: params_lib.Static, model_axes, mesh=None):
+  """Jitted (start, refill) functions of a slot pool.
 
-  The arena count is padded to a multiple of the device count with copies of the first arenas,
-  which are dropped from the results. Every arena computes exactly what it would on one device.
-  Inputs are built with ``jax.make_array_from_callback`` from host data and outputs gathered with
-  ``process_allgather``, so the same code runs after ``jax.distributed.initialize()`` on several
-  hosts (each host prepares the same batch).
+  ``start(model, p, trials, src)`` builds every slot's initial (data, carry) for trial ``src[i]``
+  of the ``trials`` arrays (params, qpos0, raw keys, model index). ``refill(model, p, state,
+  trials, stacks, src, mask)`` gives each slot of ``mask`` trial ``src[i]``: its model leaves
+  (from ``stacks``), params, and an initial state built by the same function. The other slots
+  are left as they are.
   """
   from mujoco import mjx
 
+  def start(model, p, trials, src):
+    qpos = trials["qpos0"][src]
+    data = jax.vmap(lambda m, q: mjx.make_data(m).replace(qpos=q), in_axes=(model_axes, 0))(
+        model, qpos)
+    carry = jax.vmap(lambda k, q, pp: _one_carry(static, k, q, pp))(trials["keys"][src], qpos, p)
+    return data, carry
+
+  def refill(model, p, state, trials, stacks, src, mask):
+    def pick(new, old):
+      return jnp.where(mask.reshape(mask.shape + (1,) * (old.ndim - 1)), new, old)
+    fresh_model = gather_model(stacks, model_axes, trials["model"][src])
+    model = jax.tree_util.tree_map(lambda a, new, old: old if a is None else pick(new, old),
+                                   model_axes, fresh_model, model, is_leaf=_is_none)
+    p = jax.tree_util.tree_map(lambda t, old: pick(t[src], old), trials["params"], p)
+    state = jax.tree_util.tree_map(pick, start(model, p, trials, src), state)
+    return model, p, state
+
+  if mesh is None:
+    return jax.jit(start), jax.jit(refill, donate_argnums=(1, 2))
+  from jax.sharding import NamedSharding
+  from jax.sharding import PartitionSpec as P
+  arena, shared = NamedSharding(mesh, P("arena")), NamedSharding(mesh, P())
+  model_sharding = jax.tree_util.tree_map(lambda a: shared if a is None else arena, model_axes,
+                                          is_leaf=_is_none)
+  return (jax.jit(start, in_shardings=(model_sharding, arena, shared, arena),
+                  out_shardings=arena),
+          jax.jit(refill, donate_argnums=(1, 2),
+                  in_shardings=(model_sharding, arena, arena, shared, shared, arena, arena),
+                  out_shardings=(model_sharding, arena, arena)))
+
+
+def _take(tree, index):
+  return jax.tree_util.tree_map(lambda x: np.asarray(x)[index], tree)
+
+
+def _run_mjx(prep: Prepared, *, record_every, chunk_steps, progress, pool=None,
+             on_finished=None, record_arenas=None) -> Result:
+  """The mjx path: ``pool`` arena slots (default: every trial at once) stepped in chunks of
+  ``chunk_steps`` control steps; between chunks, the slots whose trial has finished take the
+  waiting trials (``make_refill``). With several devices, the slot axis is sharded over all of
+  them.
+
+  The slot count is a multiple of the device count; spare slots run copies of the first
+  trials, whose results are dropped. Every trial computes exactly what it would on one device,
+  in any slot. Inputs are built with ``jax.make_array_from_callback`` from host data and outputs
+  gathered with ``process_allgather``, so the same code runs after
+  ``jax.distributed.initialize()`` on several hosts (each host prepares the same batch).
+  """
   static = prep.static
   t0 = time.perf_counter()
   n = len(prep.model_index)
   devices = jax.devices()
+  size = n if pool is None else max(1, int(pool))
+  n_rec = 0 if not record_every else (n if record_arenas is None else int(record_arenas))
+  if n_rec > min(size, n):
+    raise ValueError(f"record_arenas: {n_rec} recorded trials need a slot each from the start; "
+                     f"allowed: at most min(pool, trials) = {min(size, n)}")
+  size = -(-size // len(devices)) * len(devices)
   mesh = None
   if len(devices) > 1:
     from jax.sharding import Mesh, NamedSharding
     from jax.sharding import PartitionSpec as P
     mesh = Mesh(np.asarray(devices), ("arena",))
-    idx = np.concatenate([np.arange(n), np.arange(-n % len(devices)) % n])
-    run_prep = dataclasses.replace(
-        prep, params=jax.tree_util.tree_map(lambda x: np.asarray(x)[idx], prep.params),
-        model_index=prep.model_index[idx], qpos0=prep.qpos0[idx], keys=prep.keys[idx])
     arena, shared = NamedSharding(mesh, P("arena")), NamedSharding(mesh, P())
 
     def put(tree, sharding):
@@ -480,47 +661,83 @@ def _run_mjx(prep: Prepared, *, record_every, chunk_steps, progress) -> Result:
       from jax.experimental import multihost_utils
       return np.asarray(multihost_utils.process_allgather(x, tiled=True))
   else:
-    run_prep = prep
+    arena = shared = None
 
     def put(tree, _sharding):
-      return tree
+      return jax.tree_util.tree_map(jnp.asarray, tree)
 
     def host(x):
       return None if x is None else np.asarray(x)
 
-  model, axes = batched_mjx_model(run_prep.models, run_prep.model_index)
-  if mesh is not None:
-    model = put(model, jax.tree_util.tree_map(lambda a: shared if a is None else arena, axes,
-                                              is_leaf=lambda a: a is None))
-    p = put(run_prep.params, arena)
-  else:
-    p = params_lib.to_device(run_prep.params)
-
-  def init_data(m, qpos):
-    return mjx.make_data(m).replace(qpos=qpos)
-  qpos0 = put(np.asarray(run_prep.qpos0, np.float32), arena) if mesh is not None else (
-      jnp.asarray(run_prep.qpos0, jnp.float32))
-  data = jax.jit(jax.vmap(init_data, in_axes=(axes, 0)))(model, qpos0)
-  carry0 = _init_carry(run_prep, static)
-  if mesh is not None:
-    carry0 = put(jax.tree_util.tree_map(np.asarray, carry0), arena)
-    data = jax.jit(lambda d: d, out_shardings=arena)(data)
-  state = (data, carry0)
-  chunk = make_mjx_chunk(static, axes, chunk_steps, record_every, mesh)
+  # slot_trial[i]: the trial slot i runs, or -1 (a spare copy, or no trial left for it).
+  slot_trial = np.where(np.arange(size) < n, np.arange(size), -1)
+  src = (np.arange(size) % n).astype(np.int32)
+  waiting = min(size, n)  # the next trial to start
+  stacks, axes = model_stacks(prep.models)
+  model_sharding = None if mesh is None else jax.tree_util.tree_map(
+      lambda a: shared if a is None else arena, axes, is_leaf=_is_none)
+  model = put(gather_model(stacks, axes, np.asarray(prep.model_index)[src]), model_sharding)
+  p = put(jax.tree_util.tree_map(lambda x: np.asarray(x)[src], prep.params), arena)
+  trials = put(dict(params=prep.params, qpos0=np.asarray(prep.qpos0, np.float32),
+                    keys=prep.keys, model=np.asarray(prep.model_index, np.int32)), shared)
+  stacks = put(stacks, shared)
+  start, refill = make_refill(static, axes, mesh)
+  chunk = make_mjx_chunk(static, axes, chunk_steps, record_every if n_rec else 0, mesh,
+                         record_slots=n_rec if n_rec else None)
   tc = time.perf_counter()
+  state = start(model, p, trials, put(src, arena))
   compiled = chunk.lower(model, p, state).compile()
+  refill_c = refill.lower(model, p, state, trials, stacks, put(src, arena),
+                          put(np.zeros(size, bool), arena)).compile()
   compile_s = time.perf_counter() - tc
+
+  columns: dict[str, np.ndarray] = {}
+  finished = 0
+  max_steps = 0
   frames = []
+  ended_rec = np.zeros(n_rec, bool)  # recorded trials that have ended (their slot moved on)
   while True:
     state, out = compiled(model, p, state)
-    if record_every:
-      out = jax.tree_util.tree_map(lambda x: host(x)[:, :n], out)
+    if n_rec:
+      out = jax.tree_util.tree_map(host, out)
       for k in range(0, chunk_steps, record_every):
-        frames.append({key: v[k] for key, v in out.items()})
-    done = host(state[1].m.done)[:n]
+        f = {key: v[k].copy() for key, v in out.items()}
+        if ended_rec.any():
+          for key in f:
+            f[key][ended_rec] = frames[-1][key][ended_rec]
+        frames.append(f)
+    done = host(state[1].m.done)
+    ended = np.flatnonzero(done & (slot_trial >= 0))
+    if ended.size:
+      m = _take(jax.tree_util.tree_map(host, state[1].m), ended)
+      ids = slot_trial[ended]
+      table = _table(m, host(state[1].overflow)[ended], _take(prep.params, ids))
+      for k, v in table.items():
+        if k not in columns:
+          columns[k] = np.empty((n,) + v.shape[1:], v.dtype)
+        columns[k][ids] = v
+      max_steps = max(max_steps, int(np.max(m.steps)))
+      finished += ended.size
+      ended_rec[ended[ended < n_rec]] = True
+      slot_trial[ended] = -1
+      if on_finished is not None:
+        on_finished(ids, table)
+      new = ended[: max(0, min(ended.size, n - waiting))]
+      if new.size:
+        slot_trial[new] = np.arange(waiting, waiting + new.size)
+        waiting += new.size
+        src = np.zeros(size, np.int32)
+        src[new] = slot_trial[new]
+        mask = np.zeros(size, bool)
+        mask[new] = True
+        model, p, state = refill_c(model, p, state, trials, stacks, put(src, arena),
+                                   put(mask, arena))
     if progress:
-      progress(int(done.sum()), n)
-    if done.all():
+      progress(finished, n)
+    if (slot_trial < 0).all():
       break
-  carry = jax.tree_util.tree_map(lambda x: host(x)[:n], state[1])
-  return _finish(prep, carry, frames, compile_s, t0, "mjx")
+  rec = None
+  if frames:
+    rec = {k: np.stack([f[k] for f in frames]) for k in frames[0]}
+  return Result(table=columns, recording=rec, compile_s=compile_s,
+                wall_s=time.perf_counter() - t0, backend="mjx", n_control_steps=max_steps)

@@ -36,16 +36,23 @@ How the work is batched:
   (cylinder or mesh) and its vertex count change the shapes of the model's and the sensing
   arrays, the controller and collision switch change the code, and the substep count is a loop
   bound. A shape sweep therefore compiles once per shape kind.
-- Memory-aware chunking: a group larger than device memory runs in chunks of equal size. The
-  per-arena footprint is estimated from the MJX data of the group's model (nq, nv, contacts:
-  ``jax.eval_shape(mjx.make_data)``, times a working factor for the solver's temporaries) or,
-  on the mujoco backend, from ``MjModel.narena + nbuffer``, and set against free device memory
-  (``memory_stats()`` on an accelerator; a modest cap on a CPU). ``--chunk N`` sets it by hand.
-  The last chunk of a group is padded with copies (dropped) so that every chunk has one shape.
+- Memory-aware sizing: a group larger than device memory runs in as many arena slots as fit
+  (a pool, below). The per-arena footprint is estimated from the MJX data of the group's
+  model (nq, nv, contacts: ``jax.eval_shape(mjx.make_data)``, times a working factor for the
+  solver's temporaries) or, on the mujoco backend, from ``MjModel.narena + nbuffer``, and set
+  against free device memory (``memory_stats()`` on an accelerator; a modest cap on a CPU).
+  ``--chunk N`` sets the slot count by hand.
+- Refill: a group runs as one pool of that many arena slots (``rollout.run(pool=...)``). Every
+  ``POOL_CHUNK_STEPS`` (mjx) or ``rollout.REFILL_EVERY`` (mujoco) control steps, a slot whose
+  trial has ended takes the next waiting trial, so the device steps live trials: trial lengths
+  range from seconds to the timeout, and a batch that waited for its longest trial would
+  mostly step finished arenas. On mjx the recorded trials run in the pool's first slots, and
+  the program has one shape per group; mujoco records in batches of their own.
   The JAX persistent compilation cache is switched on (``MJX_SWARM_JAX_CACHE``, default
   ``~/.cache/mjx_swarm/jax``) so that later chunks and later runs reuse the compiled program.
-- Trajectories: the first ``trajectory_trials`` trials of each point run in chunks of their own
-  with recording on, so that recording costs nothing elsewhere.
+- Trajectories: the first ``trajectory_trials`` trials of each point are recorded: on mjx in
+  the first slots of the pool (only their frames leave the device), on mujoco in batches of
+  their own.
 
 Results in ``--out DIR`` (default ``runs/<name>``):
 - ``trials.parquet`` (``--csv``: trials.csv): one row per trial, with every scenario variable,
@@ -54,8 +61,9 @@ Results in ``--out DIR`` (default ``runs/<name>``):
   ``trajectory_every_s``, for the first ``trajectory_trials`` trials of each point.
 - ``provenance.json``: the resolved sweep, sweep_name, its hash, package version and git commit,
   library versions, device kind and count, wall and compile time (summed over resumed sessions).
-- ``parts/``: each finished chunk, written atomically (temporary file, then ``os.replace``), and
-  ``sweep.json`` (the resolved sweep, its hash and a log of sessions).
+- ``parts/``: the finished trials, written atomically (temporary file, then ``os.replace``) as
+  they finish (a pool writes what has finished at least every ``FLUSH_S`` seconds, and at an
+  interrupt), and ``sweep.json`` (the resolved sweep, its hash and a log of sessions).
 
 Resume: running the same command again after an interrupt (Ctrl-C or kill -9) reads the finished
 trials from ``parts/``, runs the rest and writes a table with every trial exactly once. A trial's
@@ -63,7 +71,7 @@ result does not depend on its chunk, so the chunk plan of a resumed run may diff
 changed (its resolved hash: every point's full scenario, trials, seed, n_slots, backend), the run
 is refused unless ``--restart`` (discard old results) or ``--force`` (keep the finished trials
 whose scenario, seed and backend are still those of the new sweep, and run the rest) is given.
-Two runs into one folder at the same time are not guarded against.
+A second run into a folder that a running sweep holds is refused (``run_sweep``).
 
 Replay: ``mjx-swarm replay FILE --point P --trial T`` runs that one trial alone, with the sweep's
 n_slots and the trial's seed, and prints its metrics; they equal the sweep's row exactly (tested
@@ -71,9 +79,9 @@ on the mujoco backend, and on mjx on a CPU, where the replay pads its batch to t
 ``replay``). ``--results DIR`` compares with the stored row.
 
 Multi-device and multi-host: on the mjx backend the arena axis is sharded over every visible
-device (``jax.sharding.NamedSharding`` over a 1-D ``Mesh`` in ``rollout._run_mjx``); each chunk
-is padded to a multiple of the device count with copies, which are dropped. Results equal those
-of a single device (tested on 4 forced host devices). On several hosts, call
+device (``jax.sharding.NamedSharding`` over a 1-D ``Mesh`` in ``rollout._run_mjx``); a pool has
+a multiple of the device count of slots, and spare slots run copies, which are dropped. Results
+equal those of a single device (tested on 4 forced host devices). On several hosts, call
 ``jax.distributed.initialize()`` first (for example with
 ``python -c "import jax; jax.distributed.initialize(); from mjx_swarm import cli; cli.main()" sweep
 FILE``, or the coordinator address, process count and id given as ``JAX_COORDINATOR_ADDRESS``
@@ -94,6 +102,7 @@ import os
 import re
 import shutil
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -110,6 +119,9 @@ TOP_KEYS = ("name", "description", "seed", "trials", "backend", "trajectory_tria
 DEFAULT_TRAJECTORY_TRIALS = 3
 DEFAULT_TRAJECTORY_EVERY_S = 1.0
 CPU_MEMORY_CAP_BYTES = 2 << 30  # a modest cap for arena memory on a CPU
+POOL_CHUNK_STEPS = 50  # control steps between refills of a pool (mjx)
+FLUSH_S = 10.0  # a pool writes its finished trials to parts/ at least this often [s]
+STOP_WAIT_S = 120.0  # on an interrupt, how long each running chunk may take to write and stop
 MEMORY_FRACTION = 0.5  # share of free device memory a chunk may plan to use
 MJX_WORK_FACTOR = 6  # solver and collision temporaries, in multiples of one arena's mjx.Data
 MAX_ARENAS_PER_DEVICE = {"mjx": 8192, "mujoco": 256}
@@ -428,13 +440,18 @@ def chunk_size(model, backend: str, n_jobs: int, limit: int | None = None,
 class Chunk:
   group: int
   jobs: list[tuple[int, int]]  # (point_id, trial)
-  size: int  # arenas in the batch (jobs plus padding copies)
+  size: int  # arenas in the batch (mujoco), or slots of the pool (mjx)
   record_every: int  # control steps between recorded frames (0: none)
+  n_record: int = 0  # the first n_record jobs are recorded (trajectories)
 
 
 def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
          limit: int | None = None, share: int = 1) -> list[Chunk]:
-  """The chunks that run the trials not in ``done``: recorded (trajectory) trials first."""
+  """The chunks that run the trials not in ``done``.
+
+  mjx: one pool per group, its recorded (trajectory) trials first. mujoco: batches of the
+  recorded trials, then one pool of the rest.
+  """
   chunks = []
   for gi, g in enumerate(groups(sweep)):
     model = scene.build_model(sweep.points[g.point_ids[0]].scenario, sweep.n_slots)
@@ -442,19 +459,28 @@ def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
             if (pid, tr) not in done]
     rec = [j for j in todo if j[1] < sweep.trajectory_trials]
     rest = [j for j in todo if j[1] >= sweep.trajectory_trials]
-    for jobs, recording in ((rec, True), (rest, False)):
-      if not jobs:
-        continue
-      size = chunk_size(model, backend, len(jobs), limit, share)
-      for k in range(0, len(jobs), size):
-        part = jobs[k: k + size]
-        every = 0
-        if recording:
-          dt = min(sweep.points[pid].scenario.substeps * sweep.points[pid].scenario.dt_s
-                   for pid, _ in part)
-          every = max(1, round(sweep.trajectory_every_s / dt))
-        pad = size if backend == "mjx" else len(part)  # mjx: one shape per group
-        chunks.append(Chunk(group=gi, jobs=part, size=pad, record_every=every))
+    every = 0
+    if rec:
+      dt = min(sweep.points[pid].scenario.substeps * sweep.points[pid].scenario.dt_s
+               for pid, _ in rec)
+      every = max(1, round(sweep.trajectory_every_s / dt))
+    if backend == "mjx":  # one pool of `size` slots runs them all
+      jobs = rec + rest
+      if jobs:
+        size = max(chunk_size(model, backend, len(jobs), limit, share), len(rec))
+        size = -(-size // n_devices(backend)) * n_devices(backend)
+        chunks.append(Chunk(group=gi, jobs=jobs, size=size, record_every=every,
+                            n_record=len(rec)))
+      continue
+    if rec:  # mujoco records in batches of their own
+      size = chunk_size(model, backend, len(rec), limit, share)
+      for k in range(0, len(rec), size):
+        part = rec[k: k + size]
+        chunks.append(Chunk(group=gi, jobs=part, size=len(part), record_every=every,
+                            n_record=len(part)))
+    if rest:
+      chunks.append(Chunk(group=gi, jobs=rest, size=chunk_size(
+          model, backend, len(rest), limit, share), record_every=0))
   return chunks
 
 
@@ -535,28 +561,77 @@ def trajectories(result: rollout.Result, jobs: Sequence[tuple[int, int]],
   return pd.concat(rows, ignore_index=True)
 
 
+_STOP = threading.Event()  # set on an interrupt: pools write what has finished, then stop
+
+
 def run_chunk(sweep: Sweep, chunk: Chunk, backend: str, models: dict | None = None,
-              progress: Callable[[int, int], None] | None = None):
-  """Runs one chunk. Returns (trials DataFrame, trajectories DataFrame or None, Result)."""
+              progress: Callable[[int, int], None] | None = None,
+              emit: Callable[[pd.DataFrame], None] | None = None):
+  """Runs one chunk. Returns (trials DataFrame, trajectories DataFrame or None, Result).
+
+  A pool hands trials to ``emit(df)`` as they finish: at most every ``FLUSH_S`` seconds,
+  and on an interrupt (KeyboardInterrupt, or ``_STOP`` set by another thread) before it stops.
+  Recorded trials are held back, to be written with their trajectories at the end. The
+  returned frame holds the trials not emitted.
+  """
   jobs = list(chunk.jobs)
-  padded = jobs + [jobs[-1]] * (chunk.size - len(jobs))
-  scenarios = [sweep.points[pid].scenario for pid, _ in padded]
-  seeds = [rollout.trial_seed(sweep.seed, pid, tr) for pid, tr in padded]
+  pooled = backend == "mjx" or not chunk.record_every
+  n_rec = chunk.n_record if chunk.record_every else 0
+  scenarios = [sweep.points[pid].scenario for pid, _ in jobs]
+  seeds = [rollout.trial_seed(sweep.seed, pid, tr) for pid, tr in jobs]
   prep = rollout.prepare(scenarios, seeds, n_slots=sweep.n_slots)
   if models is not None:
     # One model list per group, so every chunk of the group has one in_axes tree (and program).
     keys = list(models)
     prep = dataclasses.replace(prep, models=[models[k] for k in keys], model_index=np.array(
-        [keys.index(sweep.points[pid].scenario) for pid, _ in padded]))
+        [keys.index(sweep.points[pid].scenario) for pid, _ in jobs]))
   n = len(jobs)
-  inner = None if progress is None else (lambda d, _t: progress(min(d, n), n))
-  result = rollout.run(prep, backend=backend, record_every=chunk.record_every, progress=inner)
-  real = dataclasses.replace(result, table={k: v[:n] for k, v in result.table.items()})
-  df = api.trials_frame(scenarios[:n], [j[0] for j in jobs], [j[1] for j in jobs], seeds[:n],
-                        real)
+
+  def frame(ids, table):
+    res = rollout.Result(table=table, recording=None, compile_s=0.0, wall_s=0.0,
+                         backend=backend, n_control_steps=0)
+    return api.trials_frame([scenarios[i] for i in ids], [jobs[i][0] for i in ids],
+                            [jobs[i][1] for i in ids], [seeds[i] for i in ids], res)
+
+  emitted = np.zeros(n, bool)
+  pending: list[tuple[np.ndarray, dict]] = []
+  last = [time.perf_counter()]
+
+  def flush():
+    if pending and emit is not None:
+      ids = np.concatenate([i for i, _ in pending])
+      table = {k: np.concatenate([t[k] for _, t in pending]) for k in pending[0][1]}
+      pending.clear()
+      emit(frame(ids, table))
+      emitted[ids] = True
+    last[0] = time.perf_counter()
+
+  def finished(ids, table):
+    keep = np.asarray(ids) >= n_rec
+    pending.append((np.asarray(ids)[keep], {k: v[keep] for k, v in table.items()}))
+    if time.perf_counter() - last[0] >= FLUSH_S:
+      flush()
+
+  def inner(done, _total):
+    if _STOP.is_set():
+      raise KeyboardInterrupt
+    if progress is not None:
+      progress(min(done, n), n)
+
+  try:
+    result = rollout.run(prep, backend=backend, record_every=chunk.record_every, progress=inner,
+                         chunk_steps=POOL_CHUNK_STEPS if pooled else 100,
+                         pool=chunk.size if pooled else None,
+                         on_finished=finished if pooled else None,
+                         record_arenas=n_rec if backend == "mjx" and n_rec else None)
+  except KeyboardInterrupt:
+    flush()
+    raise
+  rest = np.flatnonzero(~emitted)
+  df = frame(rest, {k: v[rest] for k, v in result.table.items()})
   traj = None
-  if chunk.record_every and result.recording is not None:
-    traj = trajectories(result, jobs, np.asarray(prep.params.control_dt))
+  if n_rec and result.recording is not None:
+    traj = trajectories(result, jobs[:n_rec], np.asarray(prep.params.control_dt))
   return df, traj, result
 
 
@@ -710,11 +785,45 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
 
   save_state()
   seq = 1 + max([int(p.name.split("-")[1].split(".")[0]) for p in _part_files(out)] or [0])
-  bar = progress_factory(n_todo) if (progress_factory and n_todo) else None
+  raw_bar = progress_factory(n_todo) if (progress_factory and n_todo) else None
+  shown = [0]
+
+  def bar(k, total):  # monotone: a pool's trials are counted when they finish and when written
+    if k > shown[0]:
+      shown[0] = k
+      raw_bar(k, total)
+  bar = None if raw_bar is None else bar
   compile_s, ran = 0.0, 0
   group_list = groups(sweep)
   models_cache: dict[int, dict] = {}
   session_frames = []  # what this call ran (what a process other than 0 returns)
+  lock = threading.Lock()  # pools of several threads write parts
+
+  def record(df: pd.DataFrame, traj: pd.DataFrame | None):
+    """Writes finished trials as one part (from any thread)."""
+    nonlocal seq, ran
+    if df.empty and traj is None:
+      return
+    df["point_hash"] = df["point_id"].map(hashes)
+    if traj is not None:
+      traj["point_hash"] = traj["point_id"].map(hashes)
+    with lock:
+      session_frames.append((df, traj))
+      if writer:
+        _write_part(out, seq, df, traj)
+      seq += 1
+      ran += len(df)
+      session.update(trials_run=ran, compile_s=compile_s, wall_s=time.perf_counter() - t0)
+      save_state()
+      if bar is None:
+        log(f"{sweep.name}: {ran}/{n_todo} trials written ({len(df)} in part {seq - 1}), "
+            f"{time.perf_counter() - t0:.0f} s")
+      if bar is not None:
+        bar(ran, n_todo)
+
+  def one(c: Chunk, models: dict, prog=None):
+    return run_chunk(sweep, c, backend, models, prog, emit=lambda df: record(df, None))
+
   def finished_chunks():
     """(chunk, result of run_chunk) in the order the chunks finish."""
     nonlocal models_cache
@@ -723,32 +832,32 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
         if c.group not in models_cache:
           models_cache = {c.group: _group_models(sweep, group_list[c.group])}
         prog = None if bar is None else (lambda d, _n, o=ran: bar(o + d, n_todo))
-        yield c, run_chunk(sweep, c, backend, models_cache[c.group], prog)
+        yield c, one(c, models_cache[c.group], prog)
       return
     from concurrent.futures import ThreadPoolExecutor, as_completed
     pool = ThreadPoolExecutor(max_workers=concurrent, thread_name_prefix="chunk")
-    futures = {pool.submit(lambda c: run_chunk(sweep, c, backend, _group_models(
-        sweep, group_list[c.group])), c): c for c in chunks}
+    futures = {pool.submit(lambda c: one(c, _group_models(sweep, group_list[c.group])), c): c
+               for c in chunks}
     try:
       for f in as_completed(futures):
         yield futures[f], f.result()
+    except KeyboardInterrupt:
+      # The other threads' pools write what has finished at their next chunk, then stop.
+      _STOP.set()
+      for f in futures:
+        try:
+          f.result(timeout=STOP_WAIT_S)
+        except BaseException:  # noqa: BLE001 (every chunk stops with an interrupt)
+          pass
+      raise
     finally:
+      _STOP.clear()
       pool.shutdown(wait=False, cancel_futures=True)
 
-  for c, (df, traj, result) in finished_chunks():
-    df["point_hash"] = df["point_id"].map(hashes)
-    if traj is not None:
-      traj["point_hash"] = traj["point_id"].map(hashes)
-    session_frames.append((df, traj))
-    if writer:
-      _write_part(out, seq, df, traj)
-    seq += 1
-    ran += len(c.jobs)
-    compile_s += result.compile_s
-    session.update(trials_run=ran, compile_s=compile_s, wall_s=time.perf_counter() - t0)
-    save_state()
-    if bar is not None:
-      bar(ran, n_todo)
+  for _c, (df, traj, result) in finished_chunks():
+    with lock:
+      compile_s += result.compile_s
+    record(df, traj)
   session.update(wall_s=time.perf_counter() - t0, finished=_now())
   save_state()
   if not writer:  # multi-host: process 0 writes; the others return what they ran

@@ -54,6 +54,57 @@ def test_mjx_vmap_over_arenas_equals_a_loop():
     np.testing.assert_array_equal(beh[i], b1[0])
 
 
+def test_mjx_pool_refill_equals_every_trial_in_its_own_slot():
+  """Two slots run five trials of different lengths from two models: each slot takes the next
+  trial when its trial ends. Every trial gets exactly the metrics it gets in a batch where it
+  has a slot of its own, and is reported finished once; the first two trials, recorded, have
+  the same trajectories."""
+  base = dict(n_robots=2, arena_width_m=1.6, arena_height_m=1.2, goal_distance_m=0.9,
+              object_size_m=0.3, init_x_min_m=-0.1, init_x_max_m=0.3, init_y_min_m=-0.5,
+              init_y_max_m=0.5, control_dt_s=0.1, dt_s=0.02)
+  cases = ((1.0, 1.0), (2.0, 3.0), (1.0, 1.0), (1.5, 3.0), (1.2, 1.0))
+  scen = [config.make(**base, timeout_s=t, object_density_kg_m2=d) for t, d in cases]
+  prep = rollout.prepare(scen, [21, 22, 23, 24, 25], n_slots=2)
+  seen = []
+  pooled = rollout.run(prep, backend="mjx", pool=2, chunk_steps=4, record_every=2,
+                       record_arenas=2,
+                       on_finished=lambda ids, t: seen.append((ids.copy(), dict(t))))
+  alone = rollout.run(prep, backend="mjx", chunk_steps=4, record_every=2)
+  pd.testing.assert_frame_equal(pd.DataFrame(pooled.table), pd.DataFrame(alone.table))
+  np.testing.assert_allclose(pooled.table["time_s"], [t for t, _ in cases])
+  assert len(seen) >= 3  # the trials ended at different chunks: slots were refilled
+  ids = np.concatenate([i for i, _ in seen])
+  assert sorted(ids) == list(range(5))
+  for i, t in seen:  # what on_finished reported is what the table holds
+    np.testing.assert_array_equal(t["angular_error_deg"], pooled.table["angular_error_deg"][i])
+  assert pooled.n_control_steps == alone.n_control_steps == 20
+  for a in (0, 1):  # frames up to the trial's end, then its last frame repeated
+    steps = pooled.recording["steps"][:, a]
+    end = np.searchsorted(steps, steps.max()) + 1
+    assert steps.max() == [10, 20][a] and (steps[end:] == steps.max()).all()
+    assert len(steps) > len(alone.recording["steps"])  # the pool ran on after trial 1 ended
+    for key in ("obj_pose", "robot_pose", "steps"):
+      np.testing.assert_array_equal(pooled.recording[key][:end, a],
+                                    alone.recording[key][:end, a])
+      assert (pooled.recording[key][end:, a] == pooled.recording[key][end - 1, a]).all()
+
+
+def test_mujoco_pool_refill_equals_every_trial_in_its_own_slot(tiny):
+  """The C engine's pool: three slots, seven trials of two models and different lengths; a
+  refilled slot (engine reset, model, state, params, carry) gives each trial exactly the
+  metrics of a batch where every trial has its own slot."""
+  cases = ((1.0, 1.0), (3.0, 3.0), (1.5, 1.0), (2.0, 3.0), (1.2, 1.0), (2.5, 3.0), (1.0, 3.0))
+  scen = [tiny.replace(timeout_s=t, object_density_kg_m2=d) for t, d in cases]
+  prep = rollout.prepare(scen, [rollout.trial_seed(9, 0, i) for i in range(7)])
+  seen = []
+  pooled = rollout.run(prep, backend="mujoco", pool=3,
+                       on_finished=lambda ids, t: seen.append(ids.copy()))
+  alone = rollout.run(prep, backend="mujoco")
+  pd.testing.assert_frame_equal(pd.DataFrame(pooled.table), pd.DataFrame(alone.table))
+  np.testing.assert_allclose(pooled.table["time_s"], [t for t, _ in cases])
+  assert len(seen) >= 3 and sorted(np.concatenate(seen)) == list(range(7))
+
+
 def test_mujoco_backend_vmap_equals_loop(tiny):
   other = tiny.replace(object_density_kg_m2=4.0)
   scen = [tiny, other, tiny]

@@ -181,6 +181,34 @@ def test_resume_after_crash_loses_and_duplicates_nothing(tmp_path, monkeypatch):
   pd.testing.assert_frame_equal(forced.trajectories, restarted.trajectories)
 
 
+def test_interrupted_pool_writes_its_finished_trials(tmp_path, monkeypatch):
+  """Ctrl-C in the middle of a pool (3 slots, 16 trials): the trials finished by then are
+  written before it stops, and the resumed sweep runs only the others, to the table of an
+  uninterrupted run."""
+  text = (GRID.replace('name = "grid"', 'name = "pool"').replace("trials = 2", "trials = 4")
+          .replace("trajectory_trials = 1", "trajectory_trials = 0"))
+  s = sweep.load(write(tmp_path, text))
+  monkeypatch.setattr(sweep, "FLUSH_S", 1e9)  # no periodic writes: only the interrupt's
+  at = []
+
+  def factory(_total):
+    def bar(done, _n):
+      if done >= 5:
+        at.append(done)
+        raise KeyboardInterrupt
+    return bar
+
+  with pytest.raises(KeyboardInterrupt):
+    sweep.run_sweep(s, tmp_path / "out", chunk=3, progress_factory=factory)
+  parts = sweep._part_files(tmp_path / "out")
+  assert len(parts) == 1 and len(pd.read_parquet(parts[0])) == at[0]
+  res = sweep.run_sweep(s, tmp_path / "out", chunk=3)
+  assert res.reused == at[0] and res.ran == 16 - at[0]
+  fresh = sweep.run_sweep(s, tmp_path / "fresh")
+  cols = ["point_id", "trial", "seed", *METRICS]
+  pd.testing.assert_frame_equal(res.trials[cols], fresh.trials[cols])
+
+
 def test_diverged_point_marked_and_others_unaffected(tmp_path):
   """A legitimate blow-up: at dt_s = 0.05 (the upper limit) MuJoCo cannot make a contact stiffer
   than a time constant of 2 dt, so a 5 mm thin object (in range) falls through the floor in its
