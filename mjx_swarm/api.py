@@ -124,20 +124,24 @@ def versions() -> dict[str, str]:
 
 
 def git_commit() -> str:
-  """The checkout's commit. In a copy of the tree without its .git (a remote machine, say):
-  ``$MJX_SWARM_GIT_COMMIT``, set by whoever copied it, else "unknown"."""
-  fallback = os.environ.get("MJX_SWARM_GIT_COMMIT", "unknown")
+  """The checkout's commit, or ``$MJX_SWARM_GIT_COMMIT`` where set: a copy of the tree on
+  another machine may carry no .git, or a stale one, so whoever copies it names the commit."""
+  if os.environ.get("MJX_SWARM_GIT_COMMIT"):
+    return os.environ["MJX_SWARM_GIT_COMMIT"]
   try:
     here = Path(__file__).resolve().parent
     return subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
-                          text=True, timeout=5).stdout.strip() or fallback
+                          text=True, timeout=5).stdout.strip() or "unknown"
   except (OSError, subprocess.SubprocessError):
-    return fallback
+    return "unknown"
 
 
 def git_dirty() -> bool | None:
   """Whether tracked files differ from ``git_commit()`` (then the commit alone does not say
-  which code ran); None outside a git checkout."""
+  which code ran); None outside a git checkout, or where ``$MJX_SWARM_GIT_COMMIT`` names the
+  commit instead of the checkout."""
+  if os.environ.get("MJX_SWARM_GIT_COMMIT"):
+    return None
   try:
     here = Path(__file__).resolve().parent
     r = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,

@@ -209,14 +209,14 @@ def run(prep: Prepared, *, backend: str = "auto", record_every: int = 0,
     progress: called as progress(n_done, n_arenas) after each chunk.
     pool: arena slots stepped at once, default all. With fewer slots than trials, a slot
       whose trial has finished takes the next waiting trial (mjx: ``make_refill``; mujoco:
-      ``MujocoStepper.refill``, without recording), so that the device steps live trials
+      ``MujocoStepper.refill``), so that the device steps live trials
       instead of finished ones: trial lengths vary from seconds to the timeout. A trial's
       result does not depend on the pool (``tests/test_rollout.py``).
     on_finished: called as on_finished(indices, table) with the indices of trials that have
       just finished and their metric columns (mjx: after each chunk; mujoco: at the end).
-    record_arenas: (mjx) record only the first that many trials (default: all). In a pool
-      they start in the first slots; a recorded trial's frames after its end repeat its last
-      frame, as a finished arena's do.
+    record_arenas: record only the first that many trials (default: all). In a pool they
+      start in the first slots; a recorded trial's frames after its end repeat its last frame,
+      as a finished arena's do.
 
   Returns:
     A ``Result``, its table in the order of ``prep``'s arenas.
@@ -227,8 +227,13 @@ def run(prep: Prepared, *, backend: str = "auto", record_every: int = 0,
                     progress=progress, pool=pool, on_finished=on_finished,
                     record_arenas=record_arenas)
   n = len(prep.model_index)
-  if pool is not None and int(pool) < n and not record_every:
-    return _run_mujoco_pool(prep, int(pool), progress=progress, on_finished=on_finished)
+  if pool is not None and int(pool) < n:
+    n_rec = 0 if not record_every else (n if record_arenas is None else int(record_arenas))
+    if n_rec > int(pool):
+      raise ValueError(f"record_arenas: {n_rec} recorded trials need a slot each from the "
+                       f"start; allowed: at most the pool, {int(pool)}")
+    return _run_mujoco_pool(prep, int(pool), progress=progress, on_finished=on_finished,
+                            record_every=record_every, n_rec=n_rec)
   res = _run_mujoco(prep, record_every=record_every, progress=progress)
   if on_finished is not None:
     on_finished(np.arange(len(prep.model_index)), res.table)
@@ -392,9 +397,11 @@ def _run_mujoco(prep: Prepared, *, record_every, progress) -> Result:
 REFILL_EVERY = 10  # mujoco pool: control steps between refills
 
 
-def _run_mujoco_pool(prep: Prepared, pool: int, *, progress, on_finished) -> Result:
+def _run_mujoco_pool(prep: Prepared, pool: int, *, progress, on_finished, record_every=0,
+                     n_rec=0) -> Result:
   """The C engine with ``pool`` slots: every ``REFILL_EVERY`` control steps, slots whose trial
-  has ended start the next waiting trials (``MujocoStepper.refill``)."""
+  has ended start the next waiting trials (``MujocoStepper.refill``). The first ``n_rec``
+  trials, in the first slots, are recorded every ``record_every`` control steps."""
   n = len(prep.model_index)
   first = np.arange(pool)
   st = MujocoStepper(dataclasses.replace(
@@ -402,10 +409,22 @@ def _run_mujoco_pool(prep: Prepared, pool: int, *, progress, on_finished) -> Res
       qpos0=prep.qpos0[first], keys=prep.keys[first]))
   slot_trial, waiting, finished, max_steps = first.copy(), pool, 0, 0
   columns: dict[str, np.ndarray] = {}
+  frames, final = [], {}
+  ended_rec = np.zeros(n_rec, bool)
+
+  def snapshot():
+    f = {k: v[:n_rec].copy() for k, v in st.frame().items()}
+    if ended_rec.any():
+      for k in f:
+        f[k][ended_rec] = final[k][ended_rec]
+    return f
+
   while True:
-    for _ in range(REFILL_EVERY):
-      if st.advance():
-        break
+    if n_rec and st.n_steps % record_every == 0:
+      frames.append(snapshot())
+    all_done = st.advance()
+    if not (all_done or st.n_steps % REFILL_EVERY == 0):
+      continue
     ended = np.flatnonzero(st.done & (slot_trial >= 0))
     if ended.size:
       ids = slot_trial[ended]
@@ -417,6 +436,12 @@ def _run_mujoco_pool(prep: Prepared, pool: int, *, progress, on_finished) -> Res
         columns[k][ids] = v
       max_steps = max(max_steps, int(np.max(carry.m.steps)))
       finished += ended.size
+      newly = ended[ended < n_rec]
+      newly = newly[~ended_rec[newly]]
+      if newly.size:  # their last frames, before their slots are refilled
+        for k, v in st.frame().items():
+          final.setdefault(k, v[:n_rec].copy())[newly] = v[newly]
+        ended_rec[newly] = True
       slot_trial[ended] = -1
       if on_finished is not None:
         on_finished(ids, table)
@@ -429,7 +454,10 @@ def _run_mujoco_pool(prep: Prepared, pool: int, *, progress, on_finished) -> Res
       progress(finished, n)
     if (slot_trial < 0).all():
       break
-  return Result(table=columns, recording=None, compile_s=st.compile_s,
+  if n_rec:
+    frames.append(snapshot())
+  rec = {k: np.stack([f[k] for f in frames]) for k in frames[0]} if frames else None
+  return Result(table=columns, recording=rec, compile_s=st.compile_s,
                 wall_s=time.perf_counter() - st.t0, backend="mujoco", n_control_steps=max_steps)
 
 
@@ -696,6 +724,9 @@ def _run_mjx(prep: Prepared, *, record_every, chunk_steps, progress, pool=None,
   max_steps = 0
   frames = []
   ended_rec = np.zeros(n_rec, bool)  # recorded trials that have ended (their slot moved on)
+  final = {}  # their last frames, which stand for them once their slot holds another trial
+  frame_now = jax.jit(lambda st: jax.vmap(lambda c, q: record_frame(static, c, q))(
+      jax.tree_util.tree_map(lambda x: x[:n_rec], st[1]), st[0].qpos[:n_rec]))
   while True:
     state, out = compiled(model, p, state)
     if n_rec:
@@ -704,7 +735,7 @@ def _run_mjx(prep: Prepared, *, record_every, chunk_steps, progress, pool=None,
         f = {key: v[k].copy() for key, v in out.items()}
         if ended_rec.any():
           for key in f:
-            f[key][ended_rec] = frames[-1][key][ended_rec]
+            f[key][ended_rec] = final[key][ended_rec]
         frames.append(f)
     done = host(state[1].m.done)
     ended = np.flatnonzero(done & (slot_trial >= 0))
@@ -718,7 +749,13 @@ def _run_mjx(prep: Prepared, *, record_every, chunk_steps, progress, pool=None,
         columns[k][ids] = v
       max_steps = max(max_steps, int(np.max(m.steps)))
       finished += ended.size
-      ended_rec[ended[ended < n_rec]] = True
+      newly = ended[ended < n_rec]
+      newly = newly[~ended_rec[newly]]
+      if newly.size:  # before their slots are refilled
+        now = jax.tree_util.tree_map(host, frame_now(state))
+        for key, v in now.items():
+          final.setdefault(key, v.copy())[newly] = v[newly]
+        ended_rec[newly] = True
       slot_trial[ended] = -1
       if on_finished is not None:
         on_finished(ids, table)
@@ -738,6 +775,7 @@ def _run_mjx(prep: Prepared, *, record_every, chunk_steps, progress, pool=None,
       break
   rec = None
   if frames:
+    frames.append({k: v.copy() for k, v in final.items()})  # every recorded trial's end
     rec = {k: np.stack([f[k] for f in frames]) for k in frames[0]}
   return Result(table=columns, recording=rec, compile_s=compile_s,
                 wall_s=time.perf_counter() - t0, backend="mjx", n_control_steps=max_steps)

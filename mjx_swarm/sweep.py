@@ -46,13 +46,12 @@ How the work is batched:
   ``POOL_CHUNK_STEPS`` (mjx) or ``rollout.REFILL_EVERY`` (mujoco) control steps, a slot whose
   trial has ended takes the next waiting trial, so the device steps live trials: trial lengths
   range from seconds to the timeout, and a batch that waited for its longest trial would
-  mostly step finished arenas. On mjx the recorded trials run in the pool's first slots, and
-  the program has one shape per group; mujoco records in batches of their own.
+  mostly step finished arenas. The recorded trials run in the pool's first slots; on mjx the
+  program has one shape per group.
   The JAX persistent compilation cache is switched on (``MJX_SWARM_JAX_CACHE``, default
   ``~/.cache/mjx_swarm/jax``) so that later chunks and later runs reuse the compiled program.
-- Trajectories: the first ``trajectory_trials`` trials of each point are recorded: on mjx in
-  the first slots of the pool (only their frames leave the device), on mujoco in batches of
-  their own.
+- Trajectories: the first ``trajectory_trials`` trials of each point are recorded, in the
+  first slots of the pool (on mjx only their frames leave the device).
 
 Results in ``--out DIR`` (default ``runs/<name>``):
 - ``trials.parquet`` (``--csv``: trials.csv): one row per trial, with every scenario variable,
@@ -101,6 +100,7 @@ import math
 import os
 import re
 import shutil
+import signal
 import sys
 import threading
 import time
@@ -449,8 +449,7 @@ def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
          limit: int | None = None, share: int = 1) -> list[Chunk]:
   """The chunks that run the trials not in ``done``.
 
-  mjx: one pool per group, its recorded (trajectory) trials first. mujoco: batches of the
-  recorded trials, then one pool of the rest.
+  One pool per group, its recorded (trajectory) trials first, in slots of their own.
   """
   chunks = []
   for gi, g in enumerate(groups(sweep)):
@@ -464,23 +463,12 @@ def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
       dt = min(sweep.points[pid].scenario.substeps * sweep.points[pid].scenario.dt_s
                for pid, _ in rec)
       every = max(1, round(sweep.trajectory_every_s / dt))
-    if backend == "mjx":  # one pool of `size` slots runs them all
-      jobs = rec + rest
-      if jobs:
-        size = max(chunk_size(model, backend, len(jobs), limit, share), len(rec))
-        size = -(-size // n_devices(backend)) * n_devices(backend)
-        chunks.append(Chunk(group=gi, jobs=jobs, size=size, record_every=every,
-                            n_record=len(rec)))
-      continue
-    if rec:  # mujoco records in batches of their own
-      size = chunk_size(model, backend, len(rec), limit, share)
-      for k in range(0, len(rec), size):
-        part = rec[k: k + size]
-        chunks.append(Chunk(group=gi, jobs=part, size=len(part), record_every=every,
-                            n_record=len(part)))
-    if rest:
-      chunks.append(Chunk(group=gi, jobs=rest, size=chunk_size(
-          model, backend, len(rest), limit, share), record_every=0))
+    jobs = rec + rest  # one pool of `size` slots runs them all, the recorded ones first
+    if jobs:
+      size = max(chunk_size(model, backend, len(jobs), limit, share), len(rec))
+      size = -(-size // n_devices(backend)) * n_devices(backend)
+      chunks.append(Chunk(group=gi, jobs=jobs, size=size, record_every=every,
+                          n_record=len(rec)))
   return chunks
 
 
@@ -575,7 +563,6 @@ def run_chunk(sweep: Sweep, chunk: Chunk, backend: str, models: dict | None = No
   returned frame holds the trials not emitted.
   """
   jobs = list(chunk.jobs)
-  pooled = backend == "mjx" or not chunk.record_every
   n_rec = chunk.n_record if chunk.record_every else 0
   scenarios = [sweep.points[pid].scenario for pid, _ in jobs]
   seeds = [rollout.trial_seed(sweep.seed, pid, tr) for pid, tr in jobs]
@@ -620,10 +607,8 @@ def run_chunk(sweep: Sweep, chunk: Chunk, backend: str, models: dict | None = No
 
   try:
     result = rollout.run(prep, backend=backend, record_every=chunk.record_every, progress=inner,
-                         chunk_steps=POOL_CHUNK_STEPS if pooled else 100,
-                         pool=chunk.size if pooled else None,
-                         on_finished=finished if pooled else None,
-                         record_arenas=n_rec if backend == "mjx" and n_rec else None)
+                         chunk_steps=POOL_CHUNK_STEPS, pool=chunk.size,
+                         on_finished=finished, record_arenas=n_rec or None)
   except KeyboardInterrupt:
     flush()
     raise
@@ -985,6 +970,10 @@ def register(sub) -> None:
   r.set_defaults(func=cmd_replay)
 
 
+def _interrupt(_signum, _frame):
+  raise KeyboardInterrupt
+
+
 def cmd_sweep(args) -> int:
   from mjx_swarm import cli
   sweep = load(args.file, trials=args.trials)
@@ -992,12 +981,15 @@ def cmd_sweep(args) -> int:
   enable_compilation_cache()
   factory = None if args.quiet else (lambda total: cli.tqdm_progress(total, sweep.name))
   log = lambda m: print(m, file=sys.stderr)
+  # A scheduler's SIGTERM (SLURM, timeout, kill) stops the sweep as Ctrl-C does: the pools
+  # write what has finished before the process ends.
+  signal.signal(signal.SIGTERM, _interrupt)
   try:
     res = run_sweep(sweep, out, backend=args.backend, csv=args.csv, force=args.force,
                     restart=args.restart, chunk=args.chunk, concurrent=args.concurrent,
                     progress_factory=factory, log=log)
   except KeyboardInterrupt:
-    print(f"\ninterrupted: finished chunks are saved in {out}; run the same command to resume",
+    print(f"\ninterrupted: finished trials are saved in {out}; run the same command to resume",
           file=sys.stderr)
     if args.concurrent > 1:  # chunk threads cannot be stopped; do not wait for them
       sys.stderr.flush()

@@ -97,12 +97,24 @@ def test_mujoco_pool_refill_equals_every_trial_in_its_own_slot(tiny):
   scen = [tiny.replace(timeout_s=t, object_density_kg_m2=d) for t, d in cases]
   prep = rollout.prepare(scen, [rollout.trial_seed(9, 0, i) for i in range(7)])
   seen = []
-  pooled = rollout.run(prep, backend="mujoco", pool=3,
+  pooled = rollout.run(prep, backend="mujoco", pool=3, record_every=3, record_arenas=2,
                        on_finished=lambda ids, t: seen.append(ids.copy()))
-  alone = rollout.run(prep, backend="mujoco")
+  alone = rollout.run(prep, backend="mujoco", record_every=3)
   pd.testing.assert_frame_equal(pd.DataFrame(pooled.table), pd.DataFrame(alone.table))
   np.testing.assert_allclose(pooled.table["time_s"], [t for t, _ in cases])
   assert len(seen) >= 3 and sorted(np.concatenate(seen)) == list(range(7))
+  for a in (0, 1):  # the recorded trials: the same frames, up to and including the last
+    for key in ("obj_pose", "robot_pose", "steps"):
+      np.testing.assert_array_equal(_distinct(pooled.recording, a)[key],
+                                    _distinct(alone.recording, a)[key])
+    assert _distinct(pooled.recording, a)["steps"][-1] == [10, 30][a]
+
+
+def _distinct(rec, a):
+  """Arena a's frames at distinct control steps (a finished arena's frames repeat)."""
+  steps = rec["steps"][:, a]
+  keep = np.concatenate([[True], steps[1:] != steps[:-1]])
+  return {k: v[keep, a] for k, v in rec.items()}
 
 
 def test_mujoco_backend_vmap_equals_loop(tiny):

@@ -150,6 +150,7 @@ def test_resume_after_crash_loses_and_duplicates_nothing(tmp_path, monkeypatch):
     return real(*a, **k)
 
   monkeypatch.setattr(sweep, "_write_part", crash_after_two)
+  monkeypatch.setattr(sweep, "FLUSH_S", 0.0)  # a part whenever trials finish
   with pytest.raises(KeyboardInterrupt):
     sweep.run_sweep(s, tmp_path / "out", chunk=3)
   parts = sweep._part_files(tmp_path / "out")
@@ -207,6 +208,40 @@ def test_interrupted_pool_writes_its_finished_trials(tmp_path, monkeypatch):
   fresh = sweep.run_sweep(s, tmp_path / "fresh")
   cols = ["point_id", "trial", "seed", *METRICS]
   pd.testing.assert_frame_equal(res.trials[cols], fresh.trials[cols])
+
+
+def test_sigterm_stops_a_sweep_like_ctrl_c(tmp_path):
+  """A scheduler's SIGTERM: the CLI writes the finished trials, says how to resume, exits 130;
+  the same command then finishes the sweep with every trial once."""
+  import os
+  import signal
+  import subprocess
+  import sys
+  text = (GRID.replace('name = "grid"', 'name = "term"').replace("trials = 2", "trials = 20")
+          .replace("trajectory_trials = 1", "trajectory_trials = 0"))
+  path = write(tmp_path, text)
+  out = tmp_path / "out"
+  cmd = [sys.executable, "-m", "mjx_swarm.cli", "sweep", str(path), "--out", str(out),
+         "--chunk", "2", "--quiet"]
+  env = dict(os.environ, JAX_PLATFORMS="cpu")
+  proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
+  lines = []
+  while not any("trials written" in x for x in lines):  # the first periodic write (10 s)
+    line = proc.stderr.readline()
+    assert line, "".join(lines)[-2000:]
+    lines.append(line)
+  proc.send_signal(signal.SIGTERM)
+  _, err = proc.communicate(timeout=120)
+  assert proc.returncode == 130, err[-2000:]
+  assert "interrupted: finished trials are saved" in err
+  saved = sum(len(pd.read_parquet(p)) for p in sweep._part_files(out))
+  first = int(next(x for x in lines if "trials written" in x).split(": ")[1].split("/")[0])
+  assert first <= saved < 80
+  done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+  assert done.returncode == 0, done.stderr[-2000:]
+  assert f"({80 - saved} run now, {saved} resumed)" in done.stdout
+  df = pd.read_parquet(out / "trials.parquet")
+  assert len(df) == 80 and not df.duplicated(["point_id", "trial"]).any()
 
 
 def test_diverged_point_marked_and_others_unaffected(tmp_path):
