@@ -1,10 +1,13 @@
 """Throughput benchmark: MJX batches against the CPU MuJoCo baseline, in one invocation.
 
 Each case steps ``--steps`` control steps of the real scenario (Chen et al. circle, ``timeout``
-long enough that no arena finishes) and prints one row: arena-steps/s (physics steps), robot-steps/s
-(robots x physics steps), simulated arena-seconds per wall second, compile time and peak device
-memory. The baseline is the same MJCF stepped by MuJoCo's C engine on every CPU core
-(``mujoco.batch``), with the same JAX controller between control steps, and physics alone.
+long enough that no arena finishes), from states ``--warmup-s`` simulated seconds into trials
+(``warm_states``: robots pushing and touching each other, as for most of a trial; the C
+engine's cost grows with the contacts that touch, MJX's does not), and prints one row:
+arena-steps/s (physics steps), robot-steps/s (robots x physics steps), simulated arena-seconds
+per wall second, compile time and peak device memory. The baseline is the same MJCF stepped
+by MuJoCo's C engine on every CPU core (``mujoco.batch``), with the same JAX controller between
+control steps, and physics alone.
 """
 
 from __future__ import annotations
@@ -30,12 +33,47 @@ def _scenario(n_robots: int, **kw) -> config.Scenario:
   return config.make(n_robots=n_robots, timeout_s=1e5, **{**extra, **kw})
 
 
+def warm_states(n_robots: int, n_arenas: int, warmup_s: float, **kw) -> dict | None:
+  """Physics and controller states ``warmup_s`` simulated seconds into ``n_arenas`` trials,
+  stepped from their starts by the C engine with the controller. None for ``warmup_s`` 0.
+
+  Returns:
+    dict(qpos (n, nq), qvel (n, nv), carry (a rollout.Carry of numpy arrays), contacts: the
+    mean number of contacts per arena, done: arenas that have finished, e.g. succeeded).
+  """
+  if warmup_s <= 0:
+    return None
+  s = _scenario(n_robots, **kw)
+  prep = rollout.prepare([s] * n_arenas, [rollout.trial_seed(0, 0, i) for i in range(n_arenas)])
+  st = rollout.MujocoStepper(prep)
+  ncon = st.batch.bind("ncon")  # an output field: bound before the steps that fill it
+  for _ in range(round(warmup_s / (s.substeps * s.dt_s))):
+    st.advance()
+  return dict(qpos=np.array(st.qpos), qvel=np.array(st.qvel),
+              carry=jax.tree_util.tree_map(np.asarray, st.carry),
+              contacts=float(np.mean(ncon)), done=int(st.done.sum()))
+
+
+def _tile(warm: dict, batch: int):
+  """The warm states repeated to ``batch`` arenas: (qpos, qvel, carry)."""
+  idx = np.arange(batch) % len(warm["qpos"])
+  return (warm["qpos"][idx], warm["qvel"][idx],
+          jax.tree_util.tree_map(lambda x: x[idx], warm["carry"]))
+
+
 def bench_mjx(n_robots: int, batch: int, steps: int, unroll: bool | None = None,
-              **kw) -> dict:
-  """Times ``steps`` control steps of ``batch`` arenas on the default JAX device."""
+              warm: dict | None = None, **kw) -> dict:
+  """Times ``steps`` control steps of ``batch`` arenas on the default JAX device, from the
+  start states or from ``warm`` (``warm_states``)."""
+  import jax.numpy as jnp
   s = _scenario(n_robots, **kw)
   prep = rollout.prepare([s] * batch, [rollout.trial_seed(0, 0, i) for i in range(batch)])
   model, axes, p, state = rollout.mjx_setup(prep)
+  if warm is not None:
+    qpos, qvel, carry = _tile(warm, batch)
+    state = (state[0].replace(qpos=jnp.asarray(qpos, jnp.float32),
+                              qvel=jnp.asarray(qvel, jnp.float32)),
+             jax.tree_util.tree_map(jnp.asarray, carry))
   unroll = rollout.unroll_default() if unroll is None else unroll
   chunk = rollout.make_mjx_chunk(prep.static, axes, steps, 0, unroll=unroll)
   t0 = time.perf_counter()
@@ -49,7 +87,7 @@ def bench_mjx(n_robots: int, batch: int, steps: int, unroll: bool | None = None,
   wall = time.perf_counter() - t0
   mem = jax.devices()[0].memory_stats() or {}
   n_phys = batch * steps * s.substeps
-  return dict(backend="mjx-unrolled" if unroll else "mjx",
+  return dict(backend="mjx-unrolled" if unroll else "mjx", warmup_s=_warm_s(warm, s),
               device=jax.devices()[0].device_kind, n_robots=n_robots,
               batch=batch, steps=steps, substeps=s.substeps, wall_s=wall, compile_s=compile_s,
               arena_steps_per_s=n_phys / wall, robot_steps_per_s=n_phys * n_robots / wall,
@@ -59,11 +97,17 @@ def bench_mjx(n_robots: int, batch: int, steps: int, unroll: bool | None = None,
 
 
 def bench_mujoco(n_robots: int, batch: int, steps: int, physics_only: bool = False,
-                 **kw) -> dict:
-  """The CPU baseline: MuJoCo's C engine on every core, with or without the JAX controller."""
+                 warm: dict | None = None, **kw) -> dict:
+  """The CPU baseline: MuJoCo's C engine on every core, with or without the JAX controller,
+  from the start states or from ``warm`` (``warm_states``)."""
+  import jax.numpy as jnp
   s = _scenario(n_robots, **kw)
   prep = rollout.prepare([s] * batch, [rollout.trial_seed(0, 0, i) for i in range(batch)])
   st = rollout.MujocoStepper(prep)
+  if warm is not None:
+    qpos, qvel, carry = _tile(warm, batch)
+    st.qpos[:], st.qvel[:] = qpos, qvel
+    st._carry = jax.tree_util.tree_map(lambda x: jnp.asarray(x[st._pad]), carry)
   st.advance()  # warm-up
   t0 = time.perf_counter()
   if physics_only:
@@ -75,12 +119,17 @@ def bench_mujoco(n_robots: int, batch: int, steps: int, physics_only: bool = Fal
       st.advance()
   wall = time.perf_counter() - t0
   n_phys = batch * steps * s.substeps
-  return dict(backend="mujoco-physics" if physics_only else "mujoco", device=f"{os.cpu_count()} "
+  return dict(backend="mujoco-physics" if physics_only else "mujoco", warmup_s=_warm_s(warm, s),
+              device=f"{os.cpu_count()} "
               "CPU threads", n_robots=n_robots, batch=batch, steps=steps, substeps=s.substeps,
               wall_s=wall, compile_s=st.compile_s, arena_steps_per_s=n_phys / wall,
               robot_steps_per_s=n_phys * n_robots / wall,
               sim_s_per_wall_s=batch * steps * s.substeps * s.dt_s / wall, peak_bytes=None,
               diverged=int(np.asarray(st.carry.m.diverged).sum()))
+
+
+def _warm_s(warm: dict | None, s: config.Scenario) -> float:
+  return 0.0 if warm is None else float(np.max(warm["carry"].m.steps)) * s.substeps * s.dt_s
 
 
 def ceilings(reps: int = 20) -> dict:
@@ -196,6 +245,10 @@ def register(sub) -> None:
   p.add_argument("--batch", type=_ints, default=[256, 1024, 4096, 16384, 65536])
   p.add_argument("--steps", type=int, default=20, help="control steps per timed case")
   p.add_argument("--cpu-batch", type=int, default=64, help="arenas of the CPU baseline")
+  p.add_argument("--warmup-s", type=float, default=60.0,
+                 help="time every case from states this many simulated seconds into trials "
+                 "(robots pushing), stepped there by the C engine on --cpu-batch arenas; 0: from "
+                 "the start states")
   p.add_argument("--no-mjx", action="store_true", help="only the CPU baseline")
   p.add_argument("--no-baseline", action="store_true", help="only MJX")
   p.add_argument("--solver-loops", choices=("auto", "unrolled", "stock", "both"), default="auto",
@@ -245,14 +298,18 @@ def cmd_bench(args) -> int:
           f"float32 matmul, {ceil['copy_bytes_per_s'] / 1e9:.0f} GB/s copy", flush=True)
     (args.out / "ceilings.json").write_text(json.dumps(ceil, indent=2))
   for n in args.robots:
+    warm = warm_states(n, args.cpu_batch, args.warmup_s, **kw)
+    if warm is not None:
+      print(f"warm states, {n} robots: {args.warmup_s:g} s into {args.cpu_batch} trials, "
+            f"{warm['contacts']:.1f} contacts per arena, {warm['done']} finished", flush=True)
     if not args.no_baseline:
-      show(bench_mujoco(n, args.cpu_batch, args.steps, physics_only=True, **kw))
-      show(bench_mujoco(n, args.cpu_batch, args.steps, **kw))
+      show(bench_mujoco(n, args.cpu_batch, args.steps, physics_only=True, warm=warm, **kw))
+      show(bench_mujoco(n, args.cpu_batch, args.steps, warm=warm, **kw))
     if not args.no_mjx:
       for b in args.batch:
         for unroll in _unroll_choices(args.solver_loops):
           try:
-            show(bench_mjx(n, b, args.steps, unroll=unroll, **kw))
+            show(bench_mjx(n, b, args.steps, unroll=unroll, warm=warm, **kw))
           except Exception as e:  # out of memory at the largest batches: report and go on
             print(f"mjx robots={n} batch={b}: {type(e).__name__}: {str(e)[:200]}", flush=True)
   wall = None
