@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable, Sequence
 
@@ -198,7 +200,8 @@ def run(prep: Prepared, *, backend: str = "auto", record_every: int = 0,
         chunk_steps: int = 100, progress: Callable[[int, int], None] | None = None,
         pool: int | None = None,
         on_finished: Callable[[np.ndarray, dict[str, np.ndarray]], None] | None = None,
-        record_arenas: int | None = None) -> Result:
+        record_arenas: int | None = None, resume: dict | None = None,
+        on_interrupt: Callable[[np.ndarray, dict], None] | None = None) -> Result:
   """Runs every trial (arena) of a prepared batch to success, timeout or divergence.
 
   Args:
@@ -214,6 +217,8 @@ def run(prep: Prepared, *, backend: str = "auto", record_every: int = 0,
       result does not depend on the pool (``tests/test_rollout.py``).
     on_finished: called as on_finished(indices, table) with the indices of trials that have
       just finished and their metric columns (mjx: after each chunk; mujoco: at the end).
+    resume, on_interrupt: (mujoco pool) continue trials from a checkpoint taken at an
+      interrupt (``_run_mujoco_pool``).
     record_arenas: record only the first that many trials (default: all). In a pool they
       start in the first slots; a recorded trial's frames after its end repeat its last frame,
       as a finished arena's do.
@@ -233,7 +238,8 @@ def run(prep: Prepared, *, backend: str = "auto", record_every: int = 0,
       raise ValueError(f"record_arenas: {n_rec} recorded trials need a slot each from the "
                        f"start; allowed: at most the pool, {int(pool)}")
     return _run_mujoco_pool(prep, int(pool), progress=progress, on_finished=on_finished,
-                            record_every=record_every, n_rec=n_rec)
+                            record_every=record_every, n_rec=n_rec, resume=resume,
+                            on_interrupt=on_interrupt)
   res = _run_mujoco(prep, record_every=record_every, progress=progress)
   if on_finished is not None:
     on_finished(np.arange(len(prep.model_index)), res.table)
@@ -327,6 +333,32 @@ class MujocoStepper:
                               jnp.asarray(h["qpos0"][pad], jnp.float32), self.params,
                               jnp.asarray(np.isin(pad, slots)))
 
+  # MuJoCo's integration state (mjSTATE_INTEGRATION): what the next step depends on.
+  STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart", "ctrl", "qfrc_applied",
+                  "xfrc_applied", "eq_active", "mocap_pos", "mocap_quat", "userdata",
+                  "plugin_state", "history")
+
+  def checkpoint(self, slots: np.ndarray) -> dict:
+    """The slots' whole state between control steps: the engine's integration state and the
+    controller carry (numpy), from which ``restore`` continues them exactly."""
+    slots = np.asarray(slots)
+    return dict(physics={f: np.array(self.batch.bind(f)[slots]) for f in self.STATE_FIELDS},
+                carry=jax.tree_util.tree_map(lambda x: np.asarray(x)[slots], self._carry))
+
+  def restore(self, slots: np.ndarray, source: Prepared, ids: np.ndarray, saved: dict) -> None:
+    """Slots ``slots`` continue trials ``ids`` of ``source`` from ``checkpoint`` rows."""
+    slots = np.asarray(slots)
+    self.refill(slots, source, ids)
+    for f, v in saved["physics"].items():
+      self.batch.bind(f)[slots] = v
+    pos = [np.flatnonzero(self._pad == k) for k in slots]  # a slot and its padding copies
+    rows = np.concatenate(pos)
+    src = np.concatenate([np.full(len(q), i) for i, q in enumerate(pos)])
+    carry = jax.tree_util.tree_map(np.array, self._carry)
+    jax.tree_util.tree_map(lambda dst, v: dst.__setitem__(rows, np.asarray(v)[src]), carry,
+                           saved["carry"])
+    self._carry = jax.tree_util.tree_map(jnp.asarray, carry)
+
   def _substeps(self, live, nstep):
     try:
       self.batch.step(ids=live, nstep=nstep)
@@ -397,16 +429,85 @@ def _run_mujoco(prep: Prepared, *, record_every, progress) -> Result:
 REFILL_EVERY = 10  # mujoco pool: control steps between refills
 
 
+def checkpoint_to_arrays(saved: dict) -> dict[str, np.ndarray]:
+  """A ``MujocoStepper.checkpoint`` as flat named arrays (for ``np.savez``)."""
+  out = {f"physics.{k}": v for k, v in saved["physics"].items()}
+  for i, leaf in enumerate(jax.tree_util.tree_leaves(saved["carry"])):
+    out[f"carry.{i}"] = np.asarray(leaf)
+  return out
+
+
+def checkpoint_from_arrays(arrays, prep: Prepared) -> dict:
+  """The inverse of ``checkpoint_to_arrays``, for trials of ``prep``'s static configuration.
+
+  Raises:
+    ValueError: the arrays do not fit this code's carry (saved by another version).
+  """
+  one = dataclasses.replace(prep, params=_take(prep.params, [0]), keys=prep.keys[:1],
+                            qpos0=prep.qpos0[:1], model_index=prep.model_index[:1])
+  template = jax.tree_util.tree_map(np.asarray, _init_carry(one, prep.static))
+  leaves, treedef = jax.tree_util.tree_flatten(template)
+  keys = sorted((k for k in arrays if k.startswith("carry.")), key=lambda k: int(k[6:]))
+  saved = [np.asarray(arrays[k]) for k in keys]
+  if len(saved) != len(leaves) or any(
+      a.shape[1:] != t.shape[1:] or a.dtype != t.dtype for a, t in zip(saved, leaves,
+                                                                        strict=True)):
+    raise ValueError("checkpoint: its controller state does not match this version's")
+  physics = {k[8:]: np.asarray(arrays[k]) for k in arrays if k.startswith("physics.")}
+  if set(physics) != set(MujocoStepper.STATE_FIELDS):
+    raise ValueError("checkpoint: its engine state fields do not match this version's")
+  return dict(physics=physics, carry=jax.tree_util.tree_unflatten(treedef, saved))
+
+
+class _SafePoints:
+  """Ctrl-C (and a SIGTERM handler that raises it) during a control step takes effect at the
+  next ``check``, between control steps, so that a checkpoint sees a consistent state. Main
+  thread only; other threads stop at their own checks (``progress`` raising)."""
+
+  def __enter__(self):
+    self.pending, self.old = False, {}
+    if threading.current_thread() is threading.main_thread():
+      for sig in (signal.SIGINT, signal.SIGTERM):
+        prev = signal.getsignal(sig)
+        if callable(prev):  # a Python handler (Ctrl-C's raises KeyboardInterrupt)
+          self.old[sig] = prev
+          signal.signal(sig, self._defer)
+    return self
+
+  def _defer(self, _signum, _frame):
+    self.pending = True
+
+  def check(self):
+    if self.pending:
+      self.pending = False
+      raise KeyboardInterrupt
+
+  def __exit__(self, *exc):
+    for sig, prev in self.old.items():
+      signal.signal(sig, prev)
+    return False
+
+
 def _run_mujoco_pool(prep: Prepared, pool: int, *, progress, on_finished, record_every=0,
-                     n_rec=0) -> Result:
+                     n_rec=0, resume=None, on_interrupt=None) -> Result:
   """The C engine with ``pool`` slots: every ``REFILL_EVERY`` control steps, slots whose trial
   has ended start the next waiting trials (``MujocoStepper.refill``). The first ``n_rec``
-  trials, in the first slots, are recorded every ``record_every`` control steps."""
+  trials, in the first slots, are recorded every ``record_every`` control steps.
+
+  ``resume`` (dict(ids, saved)) continues trials ``ids`` (which start in slots ``ids``) from a
+  ``MujocoStepper.checkpoint``. On an interrupt, the trials that have ended go to
+  ``on_finished``, and the live ones (not recorded) to ``on_interrupt(ids, checkpoint)``.
+  """
   n = len(prep.model_index)
   first = np.arange(pool)
   st = MujocoStepper(dataclasses.replace(
       prep, params=_take(prep.params, first), model_index=prep.model_index[first],
       qpos0=prep.qpos0[first], keys=prep.keys[first]))
+  if resume is not None and len(resume["ids"]):
+    ids = np.asarray(resume["ids"])
+    if ids.max() >= pool:
+      raise ValueError("resume: the trials to continue must start in the first slots")
+    st.restore(ids, prep, ids, resume["saved"])
   slot_trial, waiting, finished, max_steps = first.copy(), pool, 0, 0
   columns: dict[str, np.ndarray] = {}
   frames, final = [], {}
@@ -419,41 +520,57 @@ def _run_mujoco_pool(prep: Prepared, pool: int, *, progress, on_finished, record
         f[k][ended_rec] = final[k][ended_rec]
     return f
 
-  while True:
-    if n_rec and st.n_steps % record_every == 0:
-      frames.append(snapshot())
-    all_done = st.advance()
-    if not (all_done or st.n_steps % REFILL_EVERY == 0):
-      continue
+  def collect() -> np.ndarray:
+    """Reports the trials that have ended; returns their slots."""
+    nonlocal finished, max_steps
     ended = np.flatnonzero(st.done & (slot_trial >= 0))
-    if ended.size:
-      ids = slot_trial[ended]
-      carry = _take(jax.tree_util.tree_map(np.asarray, st._carry), ended)
-      table = _table(carry.m, carry.overflow, _take(prep.params, ids))
-      for k, v in table.items():
-        if k not in columns:
-          columns[k] = np.empty((n,) + v.shape[1:], v.dtype)
-        columns[k][ids] = v
-      max_steps = max(max_steps, int(np.max(carry.m.steps)))
-      finished += ended.size
-      newly = ended[ended < n_rec]
-      newly = newly[~ended_rec[newly]]
-      if newly.size:  # their last frames, before their slots are refilled
-        for k, v in st.frame().items():
-          final.setdefault(k, v[:n_rec].copy())[newly] = v[newly]
-        ended_rec[newly] = True
-      slot_trial[ended] = -1
-      if on_finished is not None:
-        on_finished(ids, table)
-      new = ended[: max(0, min(ended.size, n - waiting))]
-      if new.size:
-        slot_trial[new] = np.arange(waiting, waiting + new.size)
-        st.refill(new, prep, slot_trial[new])
-        waiting += new.size
-    if progress:
-      progress(finished, n)
-    if (slot_trial < 0).all():
-      break
+    if not ended.size:
+      return ended
+    ids = slot_trial[ended]
+    carry = _take(jax.tree_util.tree_map(np.asarray, st._carry), ended)
+    table = _table(carry.m, carry.overflow, _take(prep.params, ids))
+    for k, v in table.items():
+      if k not in columns:
+        columns[k] = np.empty((n,) + v.shape[1:], v.dtype)
+      columns[k][ids] = v
+    max_steps = max(max_steps, int(np.max(carry.m.steps)))
+    finished += ended.size
+    newly = ended[ended < n_rec]
+    newly = newly[~ended_rec[newly]]
+    if newly.size:  # their last frames, before their slots are refilled
+      for k, v in st.frame().items():
+        final.setdefault(k, v[:n_rec].copy())[newly] = v[newly]
+      ended_rec[newly] = True
+    slot_trial[ended] = -1
+    if on_finished is not None:
+      on_finished(ids, table)
+    return ended
+
+  with _SafePoints() as safe:
+    try:
+      while True:
+        safe.check()
+        if n_rec and st.n_steps % record_every == 0:
+          frames.append(snapshot())
+        all_done = st.advance()
+        if not (all_done or st.n_steps % REFILL_EVERY == 0):
+          continue
+        ended = collect()
+        new = ended[: max(0, min(ended.size, n - waiting))]
+        if new.size:
+          slot_trial[new] = np.arange(waiting, waiting + new.size)
+          st.refill(new, prep, slot_trial[new])
+          waiting += new.size
+        if progress:
+          progress(finished, n)
+        if (slot_trial < 0).all():
+          break
+    except KeyboardInterrupt:
+      collect()
+      live = np.flatnonzero(slot_trial >= n_rec)
+      if on_interrupt is not None and live.size:
+        on_interrupt(slot_trial[live], st.checkpoint(live))
+      raise
   if n_rec:
     frames.append(snapshot())
   rec = {k: np.stack([f[k] for f in frames]) for k in frames[0]} if frames else None

@@ -443,14 +443,18 @@ class Chunk:
   size: int  # arenas in the batch (mujoco), or slots of the pool (mjx)
   record_every: int  # control steps between recorded frames (0: none)
   n_record: int = 0  # the first n_record jobs are recorded (trajectories)
+  n_resume: int = 0  # the next n_resume jobs continue from in-flight checkpoints (mujoco)
 
 
 def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
-         limit: int | None = None, share: int = 1) -> list[Chunk]:
+         limit: int | None = None, share: int = 1,
+         inflight: Sequence[tuple[int, int]] = ()) -> list[Chunk]:
   """The chunks that run the trials not in ``done``.
 
-  One pool per group, its recorded (trajectory) trials first, in slots of their own.
+  One pool per group: its recorded (trajectory) trials first, then (mujoco) the trials of
+  ``inflight`` that continue from checkpoints, each in a slot of its own from the start.
   """
+  resumable = set(inflight) if backend == "mujoco" else set()
   chunks = []
   for gi, g in enumerate(groups(sweep)):
     model = scene.build_model(sweep.points[g.point_ids[0]].scenario, sweep.n_slots)
@@ -458,6 +462,8 @@ def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
             if (pid, tr) not in done]
     rec = [j for j in todo if j[1] < sweep.trajectory_trials]
     rest = [j for j in todo if j[1] >= sweep.trajectory_trials]
+    cont = [j for j in rest if j in resumable]
+    rest = cont + [j for j in rest if j not in resumable]
     every = 0
     if rec:
       dt = min(sweep.points[pid].scenario.substeps * sweep.points[pid].scenario.dt_s
@@ -465,10 +471,10 @@ def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
       every = max(1, round(sweep.trajectory_every_s / dt))
     jobs = rec + rest  # one pool of `size` slots runs them all, the recorded ones first
     if jobs:
-      size = max(chunk_size(model, backend, len(jobs), limit, share), len(rec))
+      size = max(chunk_size(model, backend, len(jobs), limit, share), len(rec) + len(cont))
       size = -(-size // n_devices(backend)) * n_devices(backend)
       chunks.append(Chunk(group=gi, jobs=jobs, size=size, record_every=every,
-                          n_record=len(rec)))
+                          n_record=len(rec), n_resume=len(cont)))
   return chunks
 
 
@@ -549,13 +555,57 @@ def trajectories(result: rollout.Result, jobs: Sequence[tuple[int, int]],
   return pd.concat(rows, ignore_index=True)
 
 
+INFLIGHT = "inflight-*.npz"
+
+
+def _read_inflight(out: Path, hashes: dict, done: set) -> dict:
+  """(point_id, trial) -> (file, row) of the newest checkpoint of each unfinished trial of this
+  sweep's physics, from the ``parts/inflight-*.npz`` files interrupted pools wrote."""
+  found = {}
+  parts = out / PARTS
+  if not parts.is_dir():
+    return found
+  for f in sorted(parts.glob(INFLIGHT)):  # by sequence number: newer ones last
+    try:
+      with np.load(f) as z:
+        rows = list(zip(z["point_id"].tolist(), z["trial"].tolist(), z["point_hash"].tolist(),
+                        strict=True))
+    except (OSError, KeyError, ValueError):
+      continue
+    for row, (pid, tr, h) in enumerate(rows):
+      if (pid, tr) not in done and hashes.get(pid) == h:
+        found[(pid, tr)] = (f, row)
+  return found
+
+
+def _load_checkpoints(jobs, inflight: dict, prep) -> dict:
+  """The checkpoint rows of ``jobs`` (in order) as one ``MujocoStepper.checkpoint``."""
+  arrays: dict[str, list] = {}
+  cache = {}
+  for j in jobs:
+    f, row = inflight[j]
+    if f not in cache:
+      with np.load(f) as z:
+        cache[f] = {k: z[k] for k in z.files}
+    for k, v in cache[f].items():
+      if k.startswith(("physics.", "carry.")):
+        arrays.setdefault(k, []).append(v[row])
+  return rollout.checkpoint_from_arrays({k: np.stack(v) for k, v in arrays.items()}, prep)
+
+
 _STOP = threading.Event()  # set on an interrupt: pools write what has finished, then stop
 
 
 def run_chunk(sweep: Sweep, chunk: Chunk, backend: str, models: dict | None = None,
               progress: Callable[[int, int], None] | None = None,
-              emit: Callable[[pd.DataFrame], None] | None = None):
+              emit: Callable[[pd.DataFrame], None] | None = None,
+              inflight: dict | None = None,
+              park: Callable[[list[tuple[int, int]], dict], None] | None = None):
   """Runs one chunk. Returns (trials DataFrame, trajectories DataFrame or None, Result).
+
+  mujoco pools: the chunk's ``n_resume`` jobs after the recorded ones continue from their
+  checkpoints (``inflight``: job -> (file, row), ``_read_inflight``); on an interrupt the live
+  trials' checkpoints go to ``park(jobs, arrays)``.
 
   A pool hands trials to ``emit(df)`` as they finish: at most every ``FLUSH_S`` seconds,
   and on an interrupt (KeyboardInterrupt, or ``_STOP`` set by another thread) before it stops.
@@ -605,10 +655,21 @@ def run_chunk(sweep: Sweep, chunk: Chunk, backend: str, models: dict | None = No
     if progress is not None:
       progress(min(done, n), n)
 
+  resume = None
+  if chunk.n_resume and inflight:
+    cont = jobs[n_rec: n_rec + chunk.n_resume]
+    resume = dict(ids=np.arange(n_rec, n_rec + len(cont)),
+                  saved=_load_checkpoints(cont, inflight, prep))
+
+  def parked(ids, saved):
+    if park is not None:
+      park([jobs[i] for i in ids], rollout.checkpoint_to_arrays(saved))
+
   try:
     result = rollout.run(prep, backend=backend, record_every=chunk.record_every, progress=inner,
                          chunk_steps=POOL_CHUNK_STEPS, pool=chunk.size,
-                         on_finished=finished, record_arenas=n_rec or None)
+                         on_finished=finished, record_arenas=n_rec or None, resume=resume,
+                         on_interrupt=parked)
   except KeyboardInterrupt:
     flush()
     raise
@@ -749,12 +810,14 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
     done = set(zip(kept["point_id"].astype(int), kept["trial"].astype(int), strict=True))
   n_total = len(sweep.points) * sweep.trials
   reused = len(done)
-  chunks = plan(sweep, backend, done, chunk, share=concurrent)
+  inflight = _read_inflight(out, hashes, done) if backend == "mujoco" else {}
+  chunks = plan(sweep, backend, done, chunk, share=concurrent, inflight=list(inflight))
   n_todo = n_total - reused
   log(f"sweep {sweep.name}: {len(sweep.points)} points x {sweep.trials} trials = {n_total}; "
       f"{reused} finished on disk, {n_todo} to run in {len(chunks)} chunk(s) on {backend} "
       f"({n_devices(backend)} device(s)), {len(groups(sweep))} compile group(s), "
-      f"n_slots {sweep.n_slots}")
+      f"n_slots {sweep.n_slots}" + (f"; {len(inflight)} continue from checkpoints"
+                                    if inflight else ""))
   if writer:
     (out / PARTS).mkdir(parents=True, exist_ok=True)
   # The code that runs is the code imported now: a resumed or long sweep may finish under
@@ -769,7 +832,8 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
                               indent=1, default=str), out / PARTS / STATE)
 
   save_state()
-  seq = 1 + max([int(p.name.split("-")[1].split(".")[0]) for p in _part_files(out)] or [0])
+  written = _part_files(out) + sorted((out / PARTS).glob(INFLIGHT))
+  seq = 1 + max([int(p.name.split("-")[1].split(".")[0]) for p in written] or [0])
   raw_bar = progress_factory(n_todo) if (progress_factory and n_todo) else None
   shown = [0]
 
@@ -806,8 +870,25 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
       if bar is not None:
         bar(ran, n_todo)
 
+  def park(jobs: list[tuple[int, int]], arrays: dict):
+    """Writes the checkpoints of trials in flight at an interrupt (from any thread)."""
+    nonlocal seq
+    pids = np.array([j[0] for j in jobs])
+    meta = dict(point_id=pids, trial=np.array([j[1] for j in jobs]),
+                point_hash=np.array([hashes[int(p)] for p in pids]))
+    with lock:
+      if writer:
+        path = out / PARTS / f"inflight-{seq:06d}.npz"
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "wb") as fh:
+          np.savez(fh, **meta, **arrays)
+        os.replace(tmp, path)
+        log(f"{sweep.name}: {len(jobs)} trials in flight saved to {path.name}")
+      seq += 1
+
   def one(c: Chunk, models: dict, prog=None):
-    return run_chunk(sweep, c, backend, models, prog, emit=lambda df: record(df, None))
+    return run_chunk(sweep, c, backend, models, prog, emit=lambda df: record(df, None),
+                     inflight=inflight, park=park)
 
   def finished_chunks():
     """(chunk, result of run_chunk) in the order the chunks finish."""
@@ -901,6 +982,8 @@ def _finish(sweep, out, backend, fp, resolved, sessions, csv, ran, reused, wall_
   other.unlink(missing_ok=True)  # a stale table of the other format would be read first
   _atomic_parquet(traj, out / "trajectories.parquet")
   _atomic_text(json.dumps(prov, indent=2, default=str), out / "provenance.json")
+  for f in (out / PARTS).glob(INFLIGHT):  # every trial has finished: checkpoints are spent
+    f.unlink(missing_ok=True)
   paths = [table, out / "trajectories.parquet", out / "provenance.json"]
   return SweepRun(trials=trials, trajectories=traj, paths=paths, backend=backend, ran=ran,
                   reused=reused, wall_s=wall_s, compile_s=compile_s, provenance=prov)

@@ -110,6 +110,42 @@ def test_mujoco_pool_refill_equals_every_trial_in_its_own_slot(tiny):
     assert _distinct(pooled.recording, a)["steps"][-1] == [10, 30][a]
 
 
+def test_mujoco_pool_checkpoint_continues_exactly(tiny):
+  """Interrupted with two trials in flight, a pool hands out their checkpoints; a new pool that
+  restores them (engine state and carry) ends them exactly as the uninterrupted pool did."""
+  cases = (2.0, 3.0, 1.5, 2.5, 2.0)
+  scen = [tiny.replace(timeout_s=t) for t in cases]
+  seeds = [rollout.trial_seed(4, 0, i) for i in range(5)]
+  full = pd.DataFrame(rollout.run(rollout.prepare(scen, seeds), backend="mujoco", pool=2).table)
+  done, caught = [], {}
+
+  def stop(finished, _n):
+    if finished >= 1:
+      raise KeyboardInterrupt
+
+  with pytest.raises(KeyboardInterrupt):
+    rollout.run(rollout.prepare(scen, seeds), backend="mujoco", pool=2, progress=stop,
+                on_finished=lambda ids, t: done.extend(ids),
+                on_interrupt=lambda ids, saved: caught.update(ids=ids, saved=saved))
+  live = list(caught["ids"])
+  assert len(live) == 2 and not set(live) & set(done)
+  assert caught["saved"]["carry"].m.steps.max() > 0  # one is mid-trial (one just started)
+  rest = live + [i for i in range(5) if i not in live and i not in done]
+  prep = rollout.prepare([scen[i] for i in rest], [seeds[i] for i in rest])
+  again = rollout.run(prep, backend="mujoco", pool=2,
+                      resume=dict(ids=np.arange(2), saved=caught["saved"]))
+  pd.testing.assert_frame_equal(pd.DataFrame(again.table),
+                                full.iloc[rest].reset_index(drop=True))
+  # The continuation comes from the checkpoint (a restart from the seed would give the same
+  # metrics): a checkpoint whose mid-trial object lies 2 cm elsewhere ends differently.
+  k = int(np.argmax(caught["saved"]["carry"].m.steps))
+  moved = dict(caught["saved"], physics=dict(caught["saved"]["physics"]))
+  moved["physics"]["qpos"] = moved["physics"]["qpos"].copy()
+  moved["physics"]["qpos"][k, 3 * prep.static.n_slots] += 0.02  # the object's x
+  other = rollout.run(prep, backend="mujoco", pool=2, resume=dict(ids=np.arange(2), saved=moved))
+  assert other.table["path_length_m"][k] >= again.table["path_length_m"][k] + 0.019
+
+
 def _distinct(rec, a):
   """Arena a's frames at distinct control steps (a finished arena's frames repeat)."""
   steps = rec["steps"][:, a]

@@ -184,8 +184,8 @@ def test_resume_after_crash_loses_and_duplicates_nothing(tmp_path, monkeypatch):
 
 def test_interrupted_pool_writes_its_finished_trials(tmp_path, monkeypatch):
   """Ctrl-C in the middle of a pool (3 slots, 16 trials): the trials finished by then are
-  written before it stops, and the resumed sweep runs only the others, to the table of an
-  uninterrupted run."""
+  written before it stops and those in flight checkpointed; the resumed sweep continues them
+  and runs the others, to exactly the table of an uninterrupted run."""
   text = (GRID.replace('name = "grid"', 'name = "pool"').replace("trials = 2", "trials = 4")
           .replace("trajectory_trials = 1", "trajectory_trials = 0"))
   s = sweep.load(write(tmp_path, text))
@@ -203,8 +203,17 @@ def test_interrupted_pool_writes_its_finished_trials(tmp_path, monkeypatch):
     sweep.run_sweep(s, tmp_path / "out", chunk=3, progress_factory=factory)
   parts = sweep._part_files(tmp_path / "out")
   assert len(parts) == 1 and len(pd.read_parquet(parts[0])) == at[0]
-  res = sweep.run_sweep(s, tmp_path / "out", chunk=3)
+  # The trials in flight were checkpointed, and the resumed pool continues them.
+  flights = sorted((tmp_path / "out" / "parts").glob(sweep.INFLIGHT))
+  assert len(flights) == 1
+  with np.load(flights[0]) as z:
+    assert 1 <= len(z["trial"]) <= 3 and z["carry.0"].shape[0] == len(z["trial"])
+    n_flight = len(z["trial"])
+  logs = []
+  res = sweep.run_sweep(s, tmp_path / "out", chunk=3, log=logs.append)
   assert res.reused == at[0] and res.ran == 16 - at[0]
+  assert f"{n_flight} continue from checkpoints" in logs[0]
+  assert not list((tmp_path / "out" / "parts").glob(sweep.INFLIGHT))  # spent once finished
   fresh = sweep.run_sweep(s, tmp_path / "fresh")
   cols = ["point_id", "trial", "seed", *METRICS]
   pd.testing.assert_frame_equal(res.trials[cols], fresh.trials[cols])
@@ -218,7 +227,8 @@ def test_sigterm_stops_a_sweep_like_ctrl_c(tmp_path):
   import subprocess
   import sys
   text = (GRID.replace('name = "grid"', 'name = "term"').replace("trials = 2", "trials = 20")
-          .replace("trajectory_trials = 1", "trajectory_trials = 0"))
+          .replace("trajectory_trials = 1", "trajectory_trials = 0")
+          .replace("timeout_s = 4.0", "timeout_s = 20.0"))  # runs well past the first write
   path = write(tmp_path, text)
   out = tmp_path / "out"
   cmd = [sys.executable, "-m", "mjx_swarm.cli", "sweep", str(path), "--out", str(out),
