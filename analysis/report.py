@@ -225,8 +225,28 @@ def _provenance_markdown(record: dict, trials: pd.DataFrame, number: int) -> str
         f"- git commit: {get('git_commit')}; package version: {get('package_version')}",
         f"- versions: {versions}",
         f"- wall time: {seconds('wall_s')}; compile time: {seconds('compile_s')}",
-        f"- created: {get('created')}",
+        f"- created: {get('created')} (device and git commit above: the process that wrote "
+        "the table)",
     ]
+    sessions = record.get("sessions")
+    if isinstance(sessions, list) and sessions:
+        lines += ["", "Sessions (each run of the sweep command, with the code that ran in it):", ""]
+        rows = []
+        for s in sessions:
+            device = s.get("device") if isinstance(s.get("device"), dict) else {}
+            rows.append(
+                {
+                    "started": s.get("started", UNKNOWN),
+                    "device": f"{device.get('platform', UNKNOWN)} {device.get('kind', UNKNOWN)}",
+                    "backend": s.get("backend", UNKNOWN),
+                    "trials run": s.get("trials_run", UNKNOWN),
+                    "wall (s)": f"{float(s.get('wall_s', float('nan'))):.0f}",
+                    "git commit": str(s.get("git_commit", UNKNOWN))[:12],
+                    "dirty": s.get("git_dirty", UNKNOWN),
+                    "note": s.get("note", ""),
+                }
+            )
+        lines.append(markdown_table(pd.DataFrame(rows)).rstrip("\n"))
     return "\n".join(lines) + "\n"
 
 
