@@ -64,8 +64,12 @@ Results in ``--out DIR`` (default ``runs/<name>``):
   they finish (a pool writes what has finished at least every ``FLUSH_S`` seconds, and at an
   interrupt), and ``sweep.json`` (the resolved sweep, its hash and a log of sessions).
 
-Resume: running the same command again after an interrupt (Ctrl-C or kill -9) reads the finished
-trials from ``parts/``, runs the rest and writes a table with every trial exactly once. A trial's
+Resume: running the same command again after an interrupt (Ctrl-C, SIGTERM or kill -9) reads the
+finished trials from ``parts/``, runs the rest and writes a table with every trial exactly once.
+On the mujoco backend an interrupted pool (Ctrl-C or SIGTERM, not kill -9) also writes its trials
+in flight to ``parts/inflight-*.npz`` (MuJoCo's integration state and the controller carry of
+each), and the resumed pool continues them exactly instead of starting them again; the files are
+deleted once the sweep is complete. MJX pools start their unfinished trials again. A trial's
 result does not depend on its chunk, so the chunk plan of a resumed run may differ. If the sweep
 changed (its resolved hash: every point's full scenario, trials, seed, n_slots, backend), the run
 is refused unless ``--restart`` (discard old results) or ``--force`` (keep the finished trials
