@@ -217,8 +217,9 @@ def run(prep: Prepared, *, backend: str = "auto", record_every: int = 0,
       result does not depend on the pool (``tests/test_rollout.py``).
     on_finished: called as on_finished(indices, table) with the indices of trials that have
       just finished and their metric columns (mjx: after each chunk; mujoco: at the end).
-    resume, on_interrupt: (mujoco pool) continue trials from a checkpoint taken at an
-      interrupt (``_run_mujoco_pool``).
+    resume, on_interrupt: continue trials from a checkpoint taken at an interrupt: the
+      physics integration state and the controller carry of each (``_run_mujoco_pool``,
+      ``_run_mjx``).
     record_arenas: record only the first that many trials (default: all). In a pool they
       start in the first slots; a recorded trial's frames after its end repeat its last frame,
       as a finished arena's do.
@@ -230,7 +231,7 @@ def run(prep: Prepared, *, backend: str = "auto", record_every: int = 0,
   if backend == "mjx":
     return _run_mjx(prep, record_every=record_every, chunk_steps=chunk_steps,
                     progress=progress, pool=pool, on_finished=on_finished,
-                    record_arenas=record_arenas)
+                    record_arenas=record_arenas, resume=resume, on_interrupt=on_interrupt)
   n = len(prep.model_index)
   if pool is not None and int(pool) < n:
     n_rec = 0 if not record_every else (n if record_arenas is None else int(record_arenas))
@@ -761,11 +762,14 @@ def _take(tree, index):
 
 
 def _run_mjx(prep: Prepared, *, record_every, chunk_steps, progress, pool=None,
-             on_finished=None, record_arenas=None) -> Result:
+             on_finished=None, record_arenas=None, resume=None, on_interrupt=None) -> Result:
   """The mjx path: ``pool`` arena slots (default: every trial at once) stepped in chunks of
   ``chunk_steps`` control steps; between chunks, the slots whose trial has finished take the
   waiting trials (``make_refill``). With several devices, the slot axis is sharded over all of
   them.
+
+  ``resume``/``on_interrupt`` continue trials from, and write, checkpoints of their integration
+  state and carry, as ``_run_mujoco_pool`` does.
 
   The slot count is a multiple of the device count; spare slots run copies of the first
   trials, whose results are dropped. Every trial computes exactly what it would on one device,
@@ -844,52 +848,86 @@ def _run_mjx(prep: Prepared, *, record_every, chunk_steps, progress, pool=None,
   final = {}  # their last frames, which stand for them once their slot holds another trial
   frame_now = jax.jit(lambda st: jax.vmap(lambda c, q: record_frame(static, c, q))(
       jax.tree_util.tree_map(lambda x: x[:n_rec], st[1]), st[0].qpos[:n_rec]))
-  while True:
-    state, out = compiled(model, p, state)
-    if n_rec:
-      out = jax.tree_util.tree_map(host, out)
-      for k in range(0, chunk_steps, record_every):
-        f = {key: v[k].copy() for key, v in out.items()}
-        if ended_rec.any():
-          for key in f:
-            f[key][ended_rec] = final[key][ended_rec]
-        frames.append(f)
+  if resume is not None and len(resume["ids"]):  # continue trials from their checkpoints
+    ids = np.asarray(resume["ids"])
+    if ids.max() >= size:
+      raise ValueError("resume: the trials to continue must start in the first slots")
+    data, carry = state
+
+    def put_rows(x, v):
+      h = np.array(host(x))
+      h[ids] = np.asarray(v, h.dtype)
+      return put(h, arena)
+    data = data.replace(**{f: put_rows(getattr(data, f), v)
+                           for f, v in resume["saved"]["physics"].items()})
+    state = (data, jax.tree_util.tree_map(put_rows, carry, resume["saved"]["carry"]))
+
+  def collect(state) -> np.ndarray:
+    """Reports the trials that have ended; returns their slots."""
+    nonlocal finished, max_steps
     done = host(state[1].m.done)
     ended = np.flatnonzero(done & (slot_trial >= 0))
-    if ended.size:
-      m = _take(jax.tree_util.tree_map(host, state[1].m), ended)
-      ids = slot_trial[ended]
-      table = _table(m, host(state[1].overflow)[ended], _take(prep.params, ids))
-      for k, v in table.items():
-        if k not in columns:
-          columns[k] = np.empty((n,) + v.shape[1:], v.dtype)
-        columns[k][ids] = v
-      max_steps = max(max_steps, int(np.max(m.steps)))
-      finished += ended.size
-      newly = ended[ended < n_rec]
-      newly = newly[~ended_rec[newly]]
-      if newly.size:  # before their slots are refilled
-        now = jax.tree_util.tree_map(host, frame_now(state))
-        for key, v in now.items():
-          final.setdefault(key, v.copy())[newly] = v[newly]
-        ended_rec[newly] = True
-      slot_trial[ended] = -1
-      if on_finished is not None:
-        on_finished(ids, table)
-      new = ended[: max(0, min(ended.size, n - waiting))]
-      if new.size:
-        slot_trial[new] = np.arange(waiting, waiting + new.size)
-        waiting += new.size
-        src = np.zeros(size, np.int32)
-        src[new] = slot_trial[new]
-        mask = np.zeros(size, bool)
-        mask[new] = True
-        model, p, state = refill_c(model, p, state, trials, stacks, put(src, arena),
-                                   put(mask, arena))
-    if progress:
-      progress(finished, n)
-    if (slot_trial < 0).all():
-      break
+    if not ended.size:
+      return ended
+    m = _take(jax.tree_util.tree_map(host, state[1].m), ended)
+    ids = slot_trial[ended]
+    table = _table(m, host(state[1].overflow)[ended], _take(prep.params, ids))
+    for k, v in table.items():
+      if k not in columns:
+        columns[k] = np.empty((n,) + v.shape[1:], v.dtype)
+      columns[k][ids] = v
+    max_steps = max(max_steps, int(np.max(m.steps)))
+    finished += ended.size
+    newly = ended[ended < n_rec]
+    newly = newly[~ended_rec[newly]]
+    if newly.size:  # before their slots are refilled
+      now = jax.tree_util.tree_map(host, frame_now(state))
+      for key, v in now.items():
+        final.setdefault(key, v.copy())[newly] = v[newly]
+      ended_rec[newly] = True
+    slot_trial[ended] = -1
+    if on_finished is not None:
+      on_finished(ids, table)
+    return ended
+
+  with _SafePoints() as safe:
+    try:
+      while True:
+        safe.check()
+        state, out = compiled(model, p, state)
+        if n_rec:
+          out = jax.tree_util.tree_map(host, out)
+          for k in range(0, chunk_steps, record_every):
+            f = {key: v[k].copy() for key, v in out.items()}
+            if ended_rec.any():
+              for key in f:
+                f[key][ended_rec] = final[key][ended_rec]
+            frames.append(f)
+        ended = collect(state)
+        new = ended[: max(0, min(ended.size, n - waiting))]
+        if new.size:
+          slot_trial[new] = np.arange(waiting, waiting + new.size)
+          waiting += new.size
+          src = np.zeros(size, np.int32)
+          src[new] = slot_trial[new]
+          mask = np.zeros(size, bool)
+          mask[new] = True
+          model, p, state = refill_c(model, p, state, trials, stacks, put(src, arena),
+                                     put(mask, arena))
+        if progress:
+          progress(finished, n)
+        if (slot_trial < 0).all():
+          break
+    except KeyboardInterrupt:
+      # Between chunks (signals wait for it): report what has ended, checkpoint the rest.
+      collect(state)
+      live = np.flatnonzero(slot_trial >= n_rec)
+      if on_interrupt is not None and live.size:
+        data, carry = state
+        on_interrupt(slot_trial[live], dict(
+            physics={f: host(getattr(data, f))[live] for f in MujocoStepper.STATE_FIELDS},
+            carry=jax.tree_util.tree_map(lambda x: host(x)[live], carry)))
+      raise
   rec = None
   if frames:
     frames.append({k: v.copy() for k, v in final.items()})  # every recorded trial's end

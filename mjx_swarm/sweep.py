@@ -66,10 +66,11 @@ Results in ``--out DIR`` (default ``runs/<name>``):
 
 Resume: running the same command again after an interrupt (Ctrl-C, SIGTERM or kill -9) reads the
 finished trials from ``parts/``, runs the rest and writes a table with every trial exactly once.
-On the mujoco backend an interrupted pool (Ctrl-C or SIGTERM, not kill -9) also writes its trials
-in flight to ``parts/inflight-*.npz`` (MuJoCo's integration state and the controller carry of
-each), and the resumed pool continues them exactly instead of starting them again; the files are
-deleted once the sweep is complete. MJX pools start their unfinished trials again. A trial's
+An interrupted pool (Ctrl-C or SIGTERM, not kill -9) also writes its trials in flight to
+``parts/inflight-*.npz`` (the physics integration state, mjSTATE_INTEGRATION's fields, and the
+controller carry of each), and the resumed pool continues them exactly instead of starting them
+again; the files are deleted once the sweep is complete. A trial longer than one job's time
+limit (a 600 s trial is 60,000 MJX steps) thus finishes over several jobs. A trial's
 result does not depend on its chunk, so the chunk plan of a resumed run may differ. If the sweep
 changed (its resolved hash: every point's full scenario, trials, seed, n_slots, backend), the run
 is refused unless ``--restart`` (discard old results) or ``--force`` (keep the finished trials
@@ -447,7 +448,7 @@ class Chunk:
   size: int  # arenas in the batch (mujoco), or slots of the pool (mjx)
   record_every: int  # control steps between recorded frames (0: none)
   n_record: int = 0  # the first n_record jobs are recorded (trajectories)
-  n_resume: int = 0  # the next n_resume jobs continue from in-flight checkpoints (mujoco)
+  n_resume: int = 0  # the next n_resume jobs continue from in-flight checkpoints
 
 
 def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
@@ -455,10 +456,10 @@ def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
          inflight: Sequence[tuple[int, int]] = ()) -> list[Chunk]:
   """The chunks that run the trials not in ``done``.
 
-  One pool per group: its recorded (trajectory) trials first, then (mujoco) the trials of
-  ``inflight`` that continue from checkpoints, each in a slot of its own from the start.
+  One pool per group: its recorded (trajectory) trials first, then the trials of ``inflight``
+  that continue from checkpoints, each in a slot of its own from the start.
   """
-  resumable = set(inflight) if backend == "mujoco" else set()
+  resumable = set(inflight)
   chunks = []
   for gi, g in enumerate(groups(sweep)):
     model = scene.build_model(sweep.points[g.point_ids[0]].scenario, sweep.n_slots)
@@ -607,9 +608,9 @@ def run_chunk(sweep: Sweep, chunk: Chunk, backend: str, models: dict | None = No
               park: Callable[[list[tuple[int, int]], dict], None] | None = None):
   """Runs one chunk. Returns (trials DataFrame, trajectories DataFrame or None, Result).
 
-  mujoco pools: the chunk's ``n_resume`` jobs after the recorded ones continue from their
-  checkpoints (``inflight``: job -> (file, row), ``_read_inflight``); on an interrupt the live
-  trials' checkpoints go to ``park(jobs, arrays)``.
+  The chunk's ``n_resume`` jobs after the recorded ones continue from their checkpoints
+  (``inflight``: job -> (file, row), ``_read_inflight``); on an interrupt the live trials'
+  checkpoints go to ``park(jobs, arrays)``.
 
   A pool hands trials to ``emit(df)`` as they finish: at most every ``FLUSH_S`` seconds,
   and on an interrupt (KeyboardInterrupt, or ``_STOP`` set by another thread) before it stops.
@@ -814,7 +815,7 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
     done = set(zip(kept["point_id"].astype(int), kept["trial"].astype(int), strict=True))
   n_total = len(sweep.points) * sweep.trials
   reused = len(done)
-  inflight = _read_inflight(out, hashes, done) if backend == "mujoco" else {}
+  inflight = _read_inflight(out, hashes, done)
   chunks = plan(sweep, backend, done, chunk, share=concurrent, inflight=list(inflight))
   n_todo = n_total - reused
   log(f"sweep {sweep.name}: {len(sweep.points)} points x {sweep.trials} trials = {n_total}; "

@@ -110,13 +110,22 @@ def test_mujoco_pool_refill_equals_every_trial_in_its_own_slot(tiny):
     assert _distinct(pooled.recording, a)["steps"][-1] == [10, 30][a]
 
 
-def test_mujoco_pool_checkpoint_continues_exactly(tiny):
+MJX_TINY = dict(n_robots=2, arena_width_m=1.6, arena_height_m=1.2, goal_distance_m=0.9,
+                object_size_m=0.3, init_x_min_m=-0.1, init_x_max_m=0.3, init_y_min_m=-0.5,
+                init_y_max_m=0.5, control_dt_s=0.1, dt_s=0.02)
+
+
+@pytest.mark.parametrize("backend", ["mujoco", "mjx"])
+def test_pool_checkpoint_continues_exactly(tiny, backend):
   """Interrupted with two trials in flight, a pool hands out their checkpoints; a new pool that
-  restores them (engine state and carry) ends them exactly as the uninterrupted pool did."""
+  restores them (integration state and carry) ends them exactly as the uninterrupted pool
+  did."""
   cases = (2.0, 3.0, 1.5, 2.5, 2.0)
-  scen = [tiny.replace(timeout_s=t) for t in cases]
+  base = tiny if backend == "mujoco" else config.make(**MJX_TINY)
+  scen = [base.replace(timeout_s=t) for t in cases]
   seeds = [rollout.trial_seed(4, 0, i) for i in range(5)]
-  full = pd.DataFrame(rollout.run(rollout.prepare(scen, seeds), backend="mujoco", pool=2).table)
+  kw = dict(backend=backend, pool=2, chunk_steps=4)
+  full = pd.DataFrame(rollout.run(rollout.prepare(scen, seeds), **kw).table)
   done, caught = [], {}
 
   def stop(finished, _n):
@@ -124,7 +133,7 @@ def test_mujoco_pool_checkpoint_continues_exactly(tiny):
       raise KeyboardInterrupt
 
   with pytest.raises(KeyboardInterrupt):
-    rollout.run(rollout.prepare(scen, seeds), backend="mujoco", pool=2, progress=stop,
+    rollout.run(rollout.prepare(scen, seeds), **kw, progress=stop,
                 on_finished=lambda ids, t: done.extend(ids),
                 on_interrupt=lambda ids, saved: caught.update(ids=ids, saved=saved))
   live = list(caught["ids"])
@@ -132,8 +141,7 @@ def test_mujoco_pool_checkpoint_continues_exactly(tiny):
   assert caught["saved"]["carry"].m.steps.max() > 0  # one is mid-trial (one just started)
   rest = live + [i for i in range(5) if i not in live and i not in done]
   prep = rollout.prepare([scen[i] for i in rest], [seeds[i] for i in rest])
-  again = rollout.run(prep, backend="mujoco", pool=2,
-                      resume=dict(ids=np.arange(2), saved=caught["saved"]))
+  again = rollout.run(prep, **kw, resume=dict(ids=np.arange(2), saved=caught["saved"]))
   pd.testing.assert_frame_equal(pd.DataFrame(again.table),
                                 full.iloc[rest].reset_index(drop=True))
   # The continuation comes from the checkpoint (a restart from the seed would give the same
@@ -142,7 +150,7 @@ def test_mujoco_pool_checkpoint_continues_exactly(tiny):
   moved = dict(caught["saved"], physics=dict(caught["saved"]["physics"]))
   moved["physics"]["qpos"] = moved["physics"]["qpos"].copy()
   moved["physics"]["qpos"][k, 3 * prep.static.n_slots] += 0.02  # the object's x
-  other = rollout.run(prep, backend="mujoco", pool=2, resume=dict(ids=np.arange(2), saved=moved))
+  other = rollout.run(prep, **kw, resume=dict(ids=np.arange(2), saved=moved))
   assert other.table["path_length_m"][k] >= again.table["path_length_m"][k] + 0.019
 
 
