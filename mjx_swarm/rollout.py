@@ -489,6 +489,84 @@ class _SafePoints:
     return False
 
 
+class _Slots:
+  """Which trial each slot of a pool runs, and the results of the trials that have ended.
+
+  Shared by both backends' pools. Slot i starts with trial i (slots past the last trial hold
+  copies, -1 here); the first ``n_rec`` trials are recorded, and once one has ended its last
+  frame stands for it in later frames (its slot then holds other trials).
+  """
+
+  def __init__(self, prep: Prepared, size: int, n_rec: int, on_finished):
+    self.prep, self.n_rec, self.on_finished = prep, n_rec, on_finished
+    self.n = len(prep.model_index)
+    self.trial = np.where(np.arange(size) < self.n, np.arange(size), -1)
+    self.waiting = min(size, self.n)  # the next trial to start
+    self.columns: dict[str, np.ndarray] = {}
+    self.finished = self.max_steps = 0
+    self.ended_rec = np.zeros(n_rec, bool)
+    self.final: dict[str, np.ndarray] = {}
+
+  def collect(self, done: np.ndarray, metrics_of, frame_of) -> np.ndarray:
+    """Records the trials whose slots are ``done`` and reports them; returns those slots.
+
+    ``metrics_of(slots)`` gives their (Metrics, overflow) on the host; ``frame_of()`` the
+    current frames of the recorded slots (called only when a recorded trial has ended).
+    """
+    ended = np.flatnonzero(done & (self.trial >= 0))
+    if not ended.size:
+      return ended
+    ids = self.trial[ended]
+    m, overflow = metrics_of(ended)
+    table = _table(m, overflow, _take(self.prep.params, ids))
+    for k, v in table.items():
+      if k not in self.columns:
+        self.columns[k] = np.empty((self.n,) + v.shape[1:], v.dtype)
+      self.columns[k][ids] = v
+    self.max_steps = max(self.max_steps, int(np.max(m.steps)))
+    self.finished += ended.size
+    newly = ended[ended < self.n_rec]
+    newly = newly[~self.ended_rec[newly]]
+    if newly.size:  # their last frames, before their slots are refilled
+      for k, v in frame_of().items():
+        self.final.setdefault(k, v.copy())[newly] = v[newly]
+      self.ended_rec[newly] = True
+    self.trial[ended] = -1
+    if self.on_finished is not None:
+      self.on_finished(ids, table)
+    return ended
+
+  def assign(self, ended: np.ndarray) -> np.ndarray:
+    """Gives waiting trials to the slots ``ended``; returns the slots that got one."""
+    new = ended[: max(0, min(ended.size, self.n - self.waiting))]
+    self.trial[new] = np.arange(self.waiting, self.waiting + new.size)
+    self.waiting += new.size
+    return new
+
+  def frame(self, f: dict) -> dict:
+    """A frame of the recorded slots, with the ended recorded trials' last frames."""
+    f = {k: v.copy() for k, v in f.items()}
+    if self.ended_rec.any():
+      for k in f:
+        f[k][self.ended_rec] = self.final[k][self.ended_rec]
+    return f
+
+  @property
+  def live(self) -> np.ndarray:
+    """Slots running a trial that is not recorded (what a checkpoint holds)."""
+    return np.flatnonzero(self.trial >= self.n_rec)
+
+  @property
+  def all_done(self) -> bool:
+    return bool((self.trial < 0).all())
+
+  def result(self, frames, compile_s, t0, backend) -> Result:
+    rec = {k: np.stack([f[k] for f in frames]) for k in frames[0]} if frames else None
+    return Result(table=self.columns, recording=rec, compile_s=compile_s,
+                  wall_s=time.perf_counter() - t0, backend=backend,
+                  n_control_steps=self.max_steps)
+
+
 def _run_mujoco_pool(prep: Prepared, pool: int, *, progress, on_finished, record_every=0,
                      n_rec=0, resume=None, on_interrupt=None) -> Result:
   """The C engine with ``pool`` slots: every ``REFILL_EVERY`` control steps, slots whose trial
@@ -499,7 +577,6 @@ def _run_mujoco_pool(prep: Prepared, pool: int, *, progress, on_finished, record
   ``MujocoStepper.checkpoint``. On an interrupt, the trials that have ended go to
   ``on_finished``, and the live ones (not recorded) to ``on_interrupt(ids, checkpoint)``.
   """
-  n = len(prep.model_index)
   first = np.arange(pool)
   st = MujocoStepper(dataclasses.replace(
       prep, params=_take(prep.params, first), model_index=prep.model_index[first],
@@ -509,74 +586,42 @@ def _run_mujoco_pool(prep: Prepared, pool: int, *, progress, on_finished, record
     if ids.max() >= pool:
       raise ValueError("resume: the trials to continue must start in the first slots")
     st.restore(ids, prep, ids, resume["saved"])
-  slot_trial, waiting, finished, max_steps = first.copy(), pool, 0, 0
-  columns: dict[str, np.ndarray] = {}
-  frames, final = [], {}
-  ended_rec = np.zeros(n_rec, bool)
+  slots = _Slots(prep, pool, n_rec, on_finished)
+  frames = []
 
-  def snapshot():
-    f = {k: v[:n_rec].copy() for k, v in st.frame().items()}
-    if ended_rec.any():
-      for k in f:
-        f[k][ended_rec] = final[k][ended_rec]
-    return f
+  def metrics_of(idx):
+    return _take(jax.tree_util.tree_map(np.asarray, (st._carry.m, st._carry.overflow)), idx)
 
-  def collect() -> np.ndarray:
-    """Reports the trials that have ended; returns their slots."""
-    nonlocal finished, max_steps
-    ended = np.flatnonzero(st.done & (slot_trial >= 0))
-    if not ended.size:
-      return ended
-    ids = slot_trial[ended]
-    carry = _take(jax.tree_util.tree_map(np.asarray, st._carry), ended)
-    table = _table(carry.m, carry.overflow, _take(prep.params, ids))
-    for k, v in table.items():
-      if k not in columns:
-        columns[k] = np.empty((n,) + v.shape[1:], v.dtype)
-      columns[k][ids] = v
-    max_steps = max(max_steps, int(np.max(carry.m.steps)))
-    finished += ended.size
-    newly = ended[ended < n_rec]
-    newly = newly[~ended_rec[newly]]
-    if newly.size:  # their last frames, before their slots are refilled
-      for k, v in st.frame().items():
-        final.setdefault(k, v[:n_rec].copy())[newly] = v[newly]
-      ended_rec[newly] = True
-    slot_trial[ended] = -1
-    if on_finished is not None:
-      on_finished(ids, table)
-    return ended
+  def recorded():
+    return {k: v[:n_rec] for k, v in st.frame().items()}
+
+  def collect():
+    return slots.collect(st.done, metrics_of, recorded)
 
   with _SafePoints() as safe:
     try:
       while True:
         safe.check()
         if n_rec and st.n_steps % record_every == 0:
-          frames.append(snapshot())
+          frames.append(slots.frame(recorded()))
         all_done = st.advance()
         if not (all_done or st.n_steps % REFILL_EVERY == 0):
           continue
-        ended = collect()
-        new = ended[: max(0, min(ended.size, n - waiting))]
+        new = slots.assign(collect())
         if new.size:
-          slot_trial[new] = np.arange(waiting, waiting + new.size)
-          st.refill(new, prep, slot_trial[new])
-          waiting += new.size
+          st.refill(new, prep, slots.trial[new])
         if progress:
-          progress(finished, n)
-        if (slot_trial < 0).all():
+          progress(slots.finished, slots.n)
+        if slots.all_done:
           break
     except KeyboardInterrupt:
       collect()
-      live = np.flatnonzero(slot_trial >= n_rec)
-      if on_interrupt is not None and live.size:
-        on_interrupt(slot_trial[live], st.checkpoint(live))
+      if on_interrupt is not None and slots.live.size:
+        on_interrupt(slots.trial[slots.live], st.checkpoint(slots.live))
       raise
   if n_rec:
-    frames.append(snapshot())
-  rec = {k: np.stack([f[k] for f in frames]) for k in frames[0]} if frames else None
-  return Result(table=columns, recording=rec, compile_s=st.compile_s,
-                wall_s=time.perf_counter() - st.t0, backend="mujoco", n_control_steps=max_steps)
+    frames.append(slots.frame(recorded()))
+  return slots.result(frames, st.compile_s, st.t0, "mujoco")
 
 
 def batched_mjx_model(models: Sequence[mujoco.MjModel], index: np.ndarray):
@@ -818,10 +863,7 @@ def _run_mjx(prep: Prepared, *, record_every, chunk_steps, progress, pool=None,
     def host(x):
       return None if x is None else np.asarray(x)
 
-  # slot_trial[i]: the trial slot i runs, or -1 (a spare copy, or no trial left for it).
-  slot_trial = np.where(np.arange(size) < n, np.arange(size), -1)
   src = (np.arange(size) % n).astype(np.int32)
-  waiting = min(size, n)  # the next trial to start
   stacks, axes = model_stacks(prep.models)
   model_sharding = None if mesh is None else jax.tree_util.tree_map(
       lambda a: shared if a is None else arena, axes, is_leaf=_is_none)
@@ -840,12 +882,8 @@ def _run_mjx(prep: Prepared, *, record_every, chunk_steps, progress, pool=None,
                           put(np.zeros(size, bool), arena)).compile()
   compile_s = time.perf_counter() - tc
 
-  columns: dict[str, np.ndarray] = {}
-  finished = 0
-  max_steps = 0
+  slots = _Slots(prep, size, n_rec, on_finished)
   frames = []
-  ended_rec = np.zeros(n_rec, bool)  # recorded trials that have ended (their slot moved on)
-  final = {}  # their last frames, which stand for them once their slot holds another trial
   frame_now = jax.jit(lambda st: jax.vmap(lambda c, q: record_frame(static, c, q))(
       jax.tree_util.tree_map(lambda x: x[:n_rec], st[1]), st[0].qpos[:n_rec]))
   if resume is not None and len(resume["ids"]):  # continue trials from their checkpoints
@@ -863,32 +901,10 @@ def _run_mjx(prep: Prepared, *, record_every, chunk_steps, progress, pool=None,
     state = (data, jax.tree_util.tree_map(put_rows, carry, resume["saved"]["carry"]))
 
   def collect(state) -> np.ndarray:
-    """Reports the trials that have ended; returns their slots."""
-    nonlocal finished, max_steps
-    done = host(state[1].m.done)
-    ended = np.flatnonzero(done & (slot_trial >= 0))
-    if not ended.size:
-      return ended
-    m = _take(jax.tree_util.tree_map(host, state[1].m), ended)
-    ids = slot_trial[ended]
-    table = _table(m, host(state[1].overflow)[ended], _take(prep.params, ids))
-    for k, v in table.items():
-      if k not in columns:
-        columns[k] = np.empty((n,) + v.shape[1:], v.dtype)
-      columns[k][ids] = v
-    max_steps = max(max_steps, int(np.max(m.steps)))
-    finished += ended.size
-    newly = ended[ended < n_rec]
-    newly = newly[~ended_rec[newly]]
-    if newly.size:  # before their slots are refilled
-      now = jax.tree_util.tree_map(host, frame_now(state))
-      for key, v in now.items():
-        final.setdefault(key, v.copy())[newly] = v[newly]
-      ended_rec[newly] = True
-    slot_trial[ended] = -1
-    if on_finished is not None:
-      on_finished(ids, table)
-    return ended
+    return slots.collect(
+        host(state[1].m.done),
+        lambda idx: _take(jax.tree_util.tree_map(host, (state[1].m, state[1].overflow)), idx),
+        lambda: jax.tree_util.tree_map(host, frame_now(state)))
 
   with _SafePoints() as safe:
     try:
@@ -898,39 +914,29 @@ def _run_mjx(prep: Prepared, *, record_every, chunk_steps, progress, pool=None,
         if n_rec:
           out = jax.tree_util.tree_map(host, out)
           for k in range(0, chunk_steps, record_every):
-            f = {key: v[k].copy() for key, v in out.items()}
-            if ended_rec.any():
-              for key in f:
-                f[key][ended_rec] = final[key][ended_rec]
-            frames.append(f)
-        ended = collect(state)
-        new = ended[: max(0, min(ended.size, n - waiting))]
+            frames.append(slots.frame({key: v[k] for key, v in out.items()}))
+        new = slots.assign(collect(state))
         if new.size:
-          slot_trial[new] = np.arange(waiting, waiting + new.size)
-          waiting += new.size
           src = np.zeros(size, np.int32)
-          src[new] = slot_trial[new]
+          src[new] = slots.trial[new]
           mask = np.zeros(size, bool)
           mask[new] = True
           model, p, state = refill_c(model, p, state, trials, stacks, put(src, arena),
                                      put(mask, arena))
         if progress:
-          progress(finished, n)
-        if (slot_trial < 0).all():
+          progress(slots.finished, n)
+        if slots.all_done:
           break
     except KeyboardInterrupt:
       # Between chunks (signals wait for it): report what has ended, checkpoint the rest.
       collect(state)
-      live = np.flatnonzero(slot_trial >= n_rec)
+      live = slots.live
       if on_interrupt is not None and live.size:
         data, carry = state
-        on_interrupt(slot_trial[live], dict(
+        on_interrupt(slots.trial[live], dict(
             physics={f: host(getattr(data, f))[live] for f in MujocoStepper.STATE_FIELDS},
             carry=jax.tree_util.tree_map(lambda x: host(x)[live], carry)))
       raise
-  rec = None
   if frames:
-    frames.append({k: v.copy() for k, v in final.items()})  # every recorded trial's end
-    rec = {k: np.stack([f[k] for f in frames]) for k in frames[0]}
-  return Result(table=columns, recording=rec, compile_s=compile_s,
-                wall_s=time.perf_counter() - t0, backend="mjx", n_control_steps=max_steps)
+    frames.append(dict(slots.final))  # every recorded trial's end
+  return slots.result(frames, compile_s, t0, "mjx")

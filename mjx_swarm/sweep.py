@@ -584,7 +584,7 @@ def _read_inflight(out: Path, hashes: dict, done: set) -> dict:
 
 
 def _load_checkpoints(jobs, inflight: dict, prep) -> dict:
-  """The checkpoint rows of ``jobs`` (in order) as one ``MujocoStepper.checkpoint``."""
+  """The checkpoint rows of ``jobs`` (in order), as ``rollout.run(resume=...)`` takes them."""
   arrays: dict[str, list] = {}
   cache = {}
   for j in jobs:
@@ -663,8 +663,11 @@ def run_chunk(sweep: Sweep, chunk: Chunk, backend: str, models: dict | None = No
   resume = None
   if chunk.n_resume and inflight:
     cont = jobs[n_rec: n_rec + chunk.n_resume]
-    resume = dict(ids=np.arange(n_rec, n_rec + len(cont)),
-                  saved=_load_checkpoints(cont, inflight, prep))
+    try:
+      resume = dict(ids=np.arange(n_rec, n_rec + len(cont)),
+                    saved=_load_checkpoints(cont, inflight, prep))
+    except (ValueError, OSError, KeyError) as e:  # written by another version: start afresh
+      print(f"checkpoints not used ({e}); {len(cont)} trials start again", file=sys.stderr)
 
   def parked(ids, saved):
     if park is not None:
