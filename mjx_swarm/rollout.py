@@ -672,17 +672,19 @@ def gather_model(stacks, axes, index):
 
 
 def mjx_setup(prep: Prepared):
-  """One-device MJX inputs of a prepared batch.
+  """One-device MJX inputs of a prepared batch, built as ``_run_mjx`` builds a pool's first
+  state (``make_refill``'s ``start``).
 
   Returns:
     (batched mjx.Model, its in_axes tree, device params, initial (data, carry) state).
   """
-  from mujoco import mjx
-
-  model, axes = batched_mjx_model(prep.models, prep.model_index)
-  data = jax.jit(jax.vmap(lambda m, q: mjx.make_data(m).replace(qpos=q), in_axes=(axes, 0)))(
-      model, jnp.asarray(prep.qpos0, jnp.float32))
-  return model, axes, params_lib.to_device(prep.params), (data, _init_carry(prep, prep.static))
+  stacks, axes = model_stacks(prep.models)
+  model = gather_model(stacks, axes, jnp.asarray(prep.model_index))
+  p = params_lib.to_device(prep.params)
+  trials = dict(params=p, qpos0=jnp.asarray(prep.qpos0, jnp.float32),
+                keys=jnp.asarray(prep.keys), model=jnp.asarray(prep.model_index, jnp.int32))
+  start, _ = make_refill(prep.static, axes)
+  return model, axes, p, start(model, p, trials, jnp.arange(len(prep.model_index)))
 
 
 def unroll_default() -> bool:
