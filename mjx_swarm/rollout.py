@@ -216,7 +216,8 @@ def run(prep: Prepared, *, backend: str = "auto", record_every: int = 0,
       instead of finished ones: trial lengths vary from seconds to the timeout. A trial's
       result does not depend on the pool (``tests/test_rollout.py``).
     on_finished: called as on_finished(indices, table) with the indices of trials that have
-      just finished and their metric columns (mjx: after each chunk; mujoco: at the end).
+      just finished and their metric columns (after each chunk of a pool; mujoco without a
+      pool: at the end).
     resume, on_interrupt: continue trials from a checkpoint taken at an interrupt: the
       physics integration state and the controller carry of each (``_run_mujoco_pool``,
       ``_run_mjx``).
@@ -233,12 +234,13 @@ def run(prep: Prepared, *, backend: str = "auto", record_every: int = 0,
                     progress=progress, pool=pool, on_finished=on_finished,
                     record_arenas=record_arenas, resume=resume, on_interrupt=on_interrupt)
   n = len(prep.model_index)
-  if pool is not None and int(pool) < n:
+  if pool is not None:  # a pool also when it holds every trial: it reports and checkpoints
+    pool = min(int(pool), n)
     n_rec = 0 if not record_every else (n if record_arenas is None else int(record_arenas))
-    if n_rec > int(pool):
+    if n_rec > pool:
       raise ValueError(f"record_arenas: {n_rec} recorded trials need a slot each from the "
-                       f"start; allowed: at most the pool, {int(pool)}")
-    return _run_mujoco_pool(prep, int(pool), progress=progress, on_finished=on_finished,
+                       f"start; allowed: at most the pool, {pool}")
+    return _run_mujoco_pool(prep, pool, progress=progress, on_finished=on_finished,
                             record_every=record_every, n_rec=n_rec, resume=resume,
                             on_interrupt=on_interrupt)
   res = _run_mujoco(prep, record_every=record_every, progress=progress)

@@ -154,6 +154,24 @@ def test_pool_checkpoint_continues_exactly(tiny, backend):
   assert other.table["path_length_m"][k] >= again.table["path_length_m"][k] + 0.019
 
 
+def test_mujoco_pool_larger_than_the_batch_still_reports_and_checkpoints(tiny):
+  """A pool with a slot for every trial (the last trials of a sweep) runs as a pool: at an
+  interrupt it reports what has ended and checkpoints the rest."""
+  scen = [tiny.replace(timeout_s=t) for t in (1.0, 3.0, 3.0)]
+  prep = rollout.prepare(scen, [rollout.trial_seed(6, 0, i) for i in range(3)])
+  ended, caught = [], {}
+
+  def stop(finished, _n):
+    if finished >= 1:
+      raise KeyboardInterrupt
+
+  with pytest.raises(KeyboardInterrupt):
+    rollout.run(prep, backend="mujoco", pool=8, progress=stop,
+                on_finished=lambda ids, t: ended.extend(ids),
+                on_interrupt=lambda ids, saved: caught.update(ids=list(ids)))
+  assert ended == [0] and caught["ids"] == [1, 2]
+
+
 def _distinct(rec, a):
   """Arena a's frames at distinct control steps (a finished arena's frames repeat)."""
   steps = rec["steps"][:, a]
