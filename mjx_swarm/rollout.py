@@ -190,6 +190,11 @@ def _one_carry(static: params_lib.Static, key, qpos, p) -> Carry:
                goal_s=jnp.zeros((), jnp.float32), overflow=jnp.array(0, jnp.int32))
 
 
+def _select(mask: jax.Array, new: jax.Array, old: jax.Array) -> jax.Array:
+  """``new`` in the arenas (leading axis) where ``mask``, ``old`` elsewhere."""
+  return jnp.where(mask.reshape(mask.shape + (1,) * (old.ndim - 1)), new, old)
+
+
 def _init_carry(prep: Prepared, static: params_lib.Static) -> Carry:
   return jax.vmap(lambda k, q, p: _one_carry(static, k, q, p))(
       jnp.asarray(prep.keys), jnp.asarray(prep.qpos0, jnp.float32),
@@ -304,8 +309,7 @@ class MujocoStepper:
     self._step = jax.jit(jax.vmap(lambda p, c, q, v: control_step(p, static, c, q, v)))
     self._fresh = jax.jit(
         lambda carry, keys, qpos, p, mask: jax.tree_util.tree_map(
-            lambda new, old: jnp.where(mask.reshape(mask.shape + (1,) * (old.ndim - 1)),
-                                       new, old),
+            lambda new, old: _select(mask, new, old),
             jax.vmap(lambda k, q, pp: _one_carry(static, k, q, pp))(keys, qpos, p), carry))
     self._frame = jax.jit(jax.vmap(lambda c, q: record_frame(static, c, q)))
     self._carry = _init_carry(padded, static)
@@ -784,7 +788,7 @@ def make_refill(static: params_lib.Static, model_axes, mesh=None):
 
   def refill(model, p, state, trials, stacks, src, mask):
     def pick(new, old):
-      return jnp.where(mask.reshape(mask.shape + (1,) * (old.ndim - 1)), new, old)
+      return _select(mask, new, old)
     fresh_model = gather_model(stacks, model_axes, trials["model"][src])
     model = jax.tree_util.tree_map(lambda a, new, old: old if a is None else pick(new, old),
                                    model_axes, fresh_model, model, is_leaf=_is_none)
