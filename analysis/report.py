@@ -200,6 +200,17 @@ def _points_markdown(points: pd.DataFrame, axes: Sequence[str], sources: Sequenc
     return markdown_table(pd.DataFrame(cells))
 
 
+def _device_text(device: dict, backend) -> str:
+    """Where a run computed: MJX on JAX's device, or MuJoCo's C engine on the host's CPU (with
+    the JAX device that ran its controller between control steps, where that is not the CPU)."""
+    jax_device = f"{device.get('platform', UNKNOWN)} {device.get('kind', UNKNOWN)}"
+    if backend != "mujoco":
+        return jax_device
+    threads = device.get("cpu_threads")
+    text = f"C engine on {threads} CPU threads" if threads else "C engine on the CPU"
+    return text if device.get("platform") == "cpu" else f"{text} (JAX device: {jax_device})"
+
+
 def _provenance_markdown(record: dict, trials: pd.DataFrame, number: int) -> str:
     def get(*keys):
         value = record
@@ -215,13 +226,14 @@ def _provenance_markdown(record: dict, trials: pd.DataFrame, number: int) -> str
     if isinstance(versions, dict):
         versions = ", ".join(f"{k} {v}" for k, v in versions.items())
     loaded = int((trials["source"] == record["source"]).sum())
+    device = record.get("device") if isinstance(record.get("device"), dict) else {}
     lines = [
         f"### Source {number}: `{record['source']}`",
         "",
         f"- provenance file: {'`' + record['file'] + '`' if record['file'] else UNKNOWN}",
         f"- sweep: {get('sweep_name')}",
         f"- trials: {loaded} in the table (provenance n_trials: {get('n_trials')})",
-        f"- device: {get('device', 'platform')} {get('device', 'kind')} × {get('device', 'count')}",
+        f"- device: {_device_text(device, get('backend'))} × {get('device', 'count')}",
         f"- git commit: {get('git_commit')}; package version: {get('package_version')}",
         f"- versions: {versions}",
         f"- wall time: {seconds('wall_s')}; compile time: {seconds('compile_s')}",
@@ -237,7 +249,7 @@ def _provenance_markdown(record: dict, trials: pd.DataFrame, number: int) -> str
             rows.append(
                 {
                     "started": s.get("started", UNKNOWN),
-                    "device": f"{device.get('platform', UNKNOWN)} {device.get('kind', UNKNOWN)}",
+                    "device": _device_text(device, s.get("backend")),
                     "backend": s.get("backend", UNKNOWN),
                     "trials run": s.get("trials_run", UNKNOWN),
                     "wall (s)": f"{float(s.get('wall_s', float('nan'))):.0f}",

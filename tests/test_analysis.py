@@ -48,7 +48,7 @@ PROVENANCE = {
          "wall_s": 551.6, "device": {"platform": "gpu", "kind": "NVIDIA H100"},
          "git_commit": "1922d0dc03964f42", "git_dirty": False, "note": "resumed later"},
         {"started": "2026-12-13T11:00:00+00:00", "backend": "mujoco", "trials_run": 8,
-         "wall_s": 20.2, "device": {"platform": "cpu", "kind": "cpu"},
+         "wall_s": 20.2, "device": {"platform": "cpu", "kind": "cpu", "cpu_threads": 2},
          "git_commit": "abc1234", "git_dirty": True},
     ],
 }
@@ -384,10 +384,12 @@ def test_report_has_provenance_and_notes_unknown(built):
         "wall time: 12.5 s",
         "compile time: 3.2 s",
         "48 in the table",
-        # one row per session, with the code and device each ran on
-        "| 2026-12-13T10:00:00+00:00 | gpu NVIDIA H100 | mujoco | 40 | 552 | 1922d0dc0396 | False "
-        "| resumed later |",
-        "| 2026-12-13T11:00:00+00:00 | cpu cpu | mujoco | 8 | 20 | abc1234 | True |  |",
+        # one row per session, with the code and device each ran on: the C engine ran on the
+        # host's CPU, whichever device JAX saw
+        "| 2026-12-13T10:00:00+00:00 | C engine on the CPU (JAX device: gpu NVIDIA H100) | mujoco "
+        "| 40 | 552 | 1922d0dc0396 | False | resumed later |",
+        "| 2026-12-13T11:00:00+00:00 | C engine on 2 CPU threads | mujoco | 8 | 20 | abc1234 "
+        "| True |  |",
     ):
         assert expected in first
     assert "Sessions" not in second  # no provenance file, no sessions

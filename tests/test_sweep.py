@@ -77,7 +77,20 @@ def test_grid_rows_and_columns(grid_run):
               "n_trials", "wall_s", "compile_s", "created"):
     assert key in prov, key
   assert prov["sweep_name"] == "grid" and prov["n_trials"] == 8
+  assert prov["package_version"] != "unknown" and prov["device"]["cpu_threads"] >= 1
   assert {"jax", "jaxlib", "mujoco", "mujoco_mjx"} <= set(prov["versions"])
+
+
+def test_package_version_without_install(monkeypatch):
+  """A tree run from PYTHONPATH (not installed) still records its version: pyproject's."""
+  import importlib.metadata as md
+  installed = md.version("mjx_swarm")
+
+  def missing(name):
+    raise md.PackageNotFoundError(name)
+
+  monkeypatch.setattr(md, "version", missing)
+  assert api.package_version() == installed
 
 
 def test_replay_equals_sweep_row(grid_run, capsys):
