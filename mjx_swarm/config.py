@@ -74,6 +74,10 @@ class Scenario:
                                    "[epuck] 53 mm")
   robot_push_force_n: float = _var(0.25, "N", 0.0, 100.0,
                                    "largest forward force the drive applies")
+  robot_drive_time_constant_s: float = _var(
+      0.05, "s", 0.001, 10.0, "response time of the wheel-speed servo: its gain is robot_mass_kg "
+      "/ this, so a stalled robot pushes with that gain x its commanded speed, up to "
+      "robot_push_force_n")
   robot_torque_nm: float = _var(0.01, "N m", 0.0, 10.0,
                                 "largest yaw torque the drive applies (the seed's robot torque)")
   robot_lateral_grip_n: float = _var(0.75, "N", 0.0, 100.0,

@@ -41,7 +41,6 @@ PARK_Z = -2.0  # [m] height of the parked (inactive) robot slots
 START_GAP_M = 0.03  # [m] spacing between start cells beyond two robot radii
 WALL_FRICTION = 0.3  # [assumed] wall-object friction
 ROBOT_ROBOT_FRICTION = 0.1  # [assumed] shells slide past each other
-FORWARD_TIME_CONSTANT_S = 0.05  # [assumed] response time of the wheel speed servo
 LATERAL_TIME_CONSTANT_S = 0.01  # [assumed] stiffness of the no-sideways-slip servo
 YAW_TIME_CONSTANT_S = 0.05  # [assumed] response time of the turn-rate servo
 OBSTACLE_HEIGHT_M = 0.3  # [assumed] static obstacles stand taller than any object
@@ -187,7 +186,7 @@ def build_xml(s: config.Scenario, n_slots: int) -> str:
     verts = [_fmt(x, y, z) for z in (-0.5 * h, 0.5 * h) for x, y in poly]
     assets = f'<asset><mesh name="object" vertex="{" ".join(verts)}"/></asset>'
     obj_geom = 'type="mesh" mesh="object"'
-  kv_fwd = s.robot_mass_kg / FORWARD_TIME_CONSTANT_S
+  kv_fwd = s.robot_mass_kg / s.robot_drive_time_constant_s
   kv_lat = s.robot_mass_kg / LATERAL_TIME_CONSTANT_S
   yaw_inertia = 0.4 * s.robot_mass_kg * r**2  # solid sphere
   kv_yaw = yaw_inertia / YAW_TIME_CONSTANT_S

@@ -41,7 +41,8 @@ def test_comparison_csv_recomputes_from_the_trials(trials):
   real = pd.read_csv(REAL, comment="#").set_index("shape")
   assert len(table) == 6 * 4
   for (controller, shape), cell in trials.groupby(["controller", "object_shape"]):
-    rows = table[(table["controller"] == controller) & (table["shape"] == shape)].set_index("metric")
+    rows = table[(table["controller"] == controller) & (table["shape"] == shape)]
+    rows = rows.set_index("metric")
     ok = cell[cell.status == "success"]
     for metric, (column, mean_col, sd_col) in METRICS.items():
       r, x = rows.loc[metric], ok[column].to_numpy(np.float64)

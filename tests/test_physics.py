@@ -74,12 +74,11 @@ def test_robot_reaches_its_maximum_speed_and_no_more():
   assert speeds[-1] == pytest.approx(s.robot_max_speed_m_s, rel=1e-3)
 
 
-def test_robot_push_force_is_bounded():
-  """A robot pressed against a fixed object cannot push it harder than robot_push_force_n."""
-  s = config.make(n_robots=1, robot_push_force_n=0.2, object_density_kg_m2=1e3)
+def _stalled_push(s: config.Scenario, speed: float) -> float:
+  """The normal force of one robot driven at ``speed`` into an object too heavy to move."""
   m, d = _settled(s)
   d.qpos[:3] = [s.object_start[0] - s.object_radius_m - s.robot_radius_m, 0.0, 0.0]
-  d.ctrl[:] = [s.robot_max_speed_m_s, 0.0, 0.0]
+  d.ctrl[:] = [speed, 0.0, 0.0]
   for _ in range(200):
     mujoco.mj_step(m, d)
   f = np.zeros(6)
@@ -90,7 +89,26 @@ def test_robot_push_force_is_bounded():
     if robot_geom in (c.geom1, c.geom2):
       mujoco.mj_contactForce(m, d, i, f)
       total += f[0]
-  assert total == pytest.approx(0.2, rel=0.05)
+  return total
+
+
+def test_robot_push_force_is_bounded():
+  """A robot pressed against a fixed object cannot push it harder than robot_push_force_n."""
+  s = config.make(n_robots=1, robot_push_force_n=0.2, object_density_kg_m2=1e3)
+  assert _stalled_push(s, s.robot_max_speed_m_s) == pytest.approx(0.2, rel=0.05)
+
+
+@pytest.mark.parametrize("speed,tau,expected", [
+    (0.0645, 0.05, 0.15 / 0.05 * 0.0645),  # half speed: the servo's gain x speed, 0.19 N
+    (0.0645, 0.025, 0.25),                 # twice the gain: 0.39 N, held at the 0.25 N bound
+    (0.129, 0.1, 0.15 / 0.1 * 0.129),      # half the gain at full speed: 0.19 N
+])
+def test_stalled_robot_pushes_with_gain_times_speed_up_to_the_bound(speed, tau, expected):
+  """The wheel-speed servo's gain is robot_mass_kg / robot_drive_time_constant_s, so a stalled
+  robot pushes with min(gain x commanded speed, robot_push_force_n)."""
+  s = config.make(n_robots=1, robot_mass_kg=0.15, robot_drive_time_constant_s=tau,
+                  robot_push_force_n=0.25, object_density_kg_m2=1e3)
+  assert _stalled_push(s, speed) == pytest.approx(expected, rel=0.05)
 
 
 @pytest.mark.parametrize("target", ["robot", "object"])
