@@ -69,7 +69,8 @@ finished trials from ``parts/``, runs the rest and writes a table with every tri
 An interrupted pool (Ctrl-C or SIGTERM, not kill -9) also writes its trials in flight to
 ``parts/inflight-*.npz`` (the physics integration state, mjSTATE_INTEGRATION's fields, and the
 controller carry of each), and the resumed pool continues them exactly instead of starting them
-again; the files are deleted once the sweep is complete. A trial longer than one job's time
+again; a file whose trials have all finished or been checkpointed again since is deleted
+at the next run, and the rest once the sweep is complete. A trial longer than one job's time
 limit (a 600 s trial is 60,000 MJX steps) thus finishes over several jobs. A trial's
 result does not depend on its chunk, so the chunk plan of a resumed run may differ. If the sweep
 changed (its resolved hash: every point's full scenario, trials, seed, n_slots, backend), the run
@@ -571,16 +572,37 @@ def _read_inflight(out: Path, hashes: dict, done: set) -> dict:
   if not parts.is_dir():
     return found
   for f in sorted(parts.glob(INFLIGHT)):  # by sequence number: newer ones last
-    try:
-      with np.load(f) as z:
-        rows = list(zip(z["point_id"].tolist(), z["trial"].tolist(), z["point_hash"].tolist(),
-                        strict=True))
-    except (OSError, KeyError, ValueError):
+    rows = _inflight_rows(f)
+    if rows is None:
       continue
     for row, (pid, tr, h) in enumerate(rows):
       if (pid, tr) not in done and hashes.get(pid) == h:
         found[(pid, tr)] = (f, row)
   return found
+
+
+def _inflight_rows(f: Path) -> list[tuple[int, int, str]] | None:
+  """(point_id, trial, point_hash) of each checkpoint in ``f``; None if it cannot be read."""
+  try:
+    with np.load(f) as z:
+      return list(zip(z["point_id"].tolist(), z["trial"].tolist(), z["point_hash"].tolist(),
+                      strict=True))
+  except (OSError, KeyError, ValueError):
+    return None
+
+
+def _prune_inflight(out: Path, hashes: dict, done: set) -> None:
+  """Deletes the checkpoint files that no longer hold anything: every row either finished with
+  the same physics or checkpointed again in a newer file. Each interrupt of a resumed pool
+  writes its trials anew, so without this the superseded files pile up across calls."""
+  later: set[tuple[int, int, str]] = set()
+  for f in sorted((out / PARTS).glob(INFLIGHT), reverse=True):  # newest first
+    rows = _inflight_rows(f)
+    if rows is None:
+      continue
+    if all(r in later or ((r[0], r[1]) in done and hashes.get(r[0]) == r[2]) for r in rows):
+      f.unlink(missing_ok=True)
+    later.update(rows)
 
 
 def _load_checkpoints(jobs, inflight: dict, prep) -> dict:
@@ -818,6 +840,8 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
     done = set(zip(kept["point_id"].astype(int), kept["trial"].astype(int), strict=True))
   n_total = len(sweep.points) * sweep.trials
   reused = len(done)
+  if writer and (out / PARTS).is_dir():
+    _prune_inflight(out, hashes, done)
   inflight = _read_inflight(out, hashes, done)
   chunks = plan(sweep, backend, done, chunk, share=concurrent, inflight=list(inflight))
   n_todo = n_total - reused

@@ -195,6 +195,30 @@ def test_resume_after_crash_loses_and_duplicates_nothing(tmp_path, monkeypatch):
   pd.testing.assert_frame_equal(forced.trajectories, restarted.trajectories)
 
 
+def test_superseded_checkpoint_files_are_pruned(tmp_path):
+  """A checkpoint file goes once each of its rows has finished (same physics) or been
+  checkpointed again in a newer file; one with any row still needed stays."""
+  parts = tmp_path / sweep.PARTS
+  parts.mkdir()
+
+  def ckpt(seq, rows):
+    pid, tr, h = zip(*rows, strict=True)
+    np.savez(parts / f"inflight-{seq:06d}.npz", point_id=np.array(pid), trial=np.array(tr),
+             point_hash=np.array(h))
+
+  ckpt(1, [(0, 1, "a"), (0, 2, "a")])  # 0/1 finished, 0/2 checkpointed again in 3: pruned
+  ckpt(2, [(0, 4, "a")])               # 0/4 still in flight only here: kept
+  ckpt(3, [(0, 2, "a"), (1, 0, "a")])  # the newest of 0/2: kept
+  ckpt(4, [(1, 1, "b")])               # finished, but with other physics (hash b): kept
+  (parts / "inflight-000005.npz").write_bytes(b"not a checkpoint")  # unreadable: left alone
+  sweep._prune_inflight(tmp_path, {0: "a", 1: "a"}, done={(0, 1), (1, 1)})
+  assert sorted(p.name for p in parts.iterdir()) == [
+      "inflight-000002.npz", "inflight-000003.npz", "inflight-000004.npz", "inflight-000005.npz"]
+  found = sweep._read_inflight(tmp_path, {0: "a", 1: "a"}, done={(0, 1), (1, 1)})
+  assert {k: v[0].name for k, v in found.items()} == {
+      (0, 2): "inflight-000003.npz", (0, 4): "inflight-000002.npz", (1, 0): "inflight-000003.npz"}
+
+
 def test_interrupted_pool_writes_its_finished_trials(tmp_path, monkeypatch):
   """Ctrl-C in the middle of a pool (3 slots, 16 trials): the trials finished by then are
   written before it stops and those in flight checkpointed; the resumed sweep continues them
