@@ -4,7 +4,7 @@ effects of hypothesis factors, and the orientation metrics.
 Uncertainties here are normal-approximation 95% intervals from standard errors (sd / sqrt(n) for
 a mean over successful trials; sqrt(p (1 - p) / n) for a success rate), so every number can be
 rebuilt with a pandas groupby. Samples of different sweep points are independent (their trial
-seeds differ).
+seeds differ), except a timestep rerun that repeats the seeds, which is compared pair by pair.
 """
 
 from __future__ import annotations
@@ -195,13 +195,56 @@ def factor_effects(
     return stats.sort_shapes(pd.DataFrame(rows), ["controller", "shape", "factor"])
 
 
+def at_reference_dt(trials: pd.DataFrame) -> pd.DataFrame:
+    """The trials at their condition's largest (shipped) dt: what every table but the timestep
+    convergence uses when a results set holds a halved-dt rerun beside the shipped one."""
+    if DT_AXIS not in trials:
+        return trials
+    largest = trials.groupby(stats.CONDITION_KEYS)[DT_AXIS].transform("max")
+    return trials[trials[DT_AXIS] == largest]
+
+
+def _paired_change(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float, float]:
+    """(mean a, mean b, rel change, its standard error) of paired samples a (reference), b.
+
+    rel = mean(b) / mean(a) - 1; the ratio estimator's standard error by linearisation:
+    se = sd(d, ddof=1) / sqrt(n), d_i = (b_i - (mean b / mean a) a_i) / mean a.
+    """
+    n = len(a)
+    ma, mb = (float(np.mean(a)), float(np.mean(b))) if n else (math.nan, math.nan)
+    if n < 2 or ma == 0:
+        return ma, mb, (mb / ma - 1 if n and ma else math.nan), math.nan
+    d = (b - (mb / ma) * a) / ma
+    return ma, mb, mb / ma - 1, float(np.std(d, ddof=1)) / math.sqrt(n)
+
+
+def _paired_cell(ref: pd.DataFrame, other: pd.DataFrame, metric: str):
+    """(ref mean, mean, n, rel, se) over the trials whose seed ran at both dt (common random
+    numbers: the same start and random draws). A rate pairs trials that did not diverge at
+    either dt; a metric pairs trials successful at both."""
+    pairs = ref.merge(other, on="seed", suffixes=("_a", "_b"))
+    if metric == "success_rate":
+        pairs = pairs[(pairs["status_a"] != "diverged") & (pairs["status_b"] != "diverged")]
+        a = (pairs["status_a"] == "success").to_numpy(float)
+        b = (pairs["status_b"] == "success").to_numpy(float)
+    else:
+        pairs = pairs[(pairs["status_a"] == "success") & (pairs["status_b"] == "success")]
+        pairs = pairs.dropna(subset=[f"{metric}_a", f"{metric}_b"])
+        a, b = pairs[f"{metric}_a"].to_numpy(float), pairs[f"{metric}_b"].to_numpy(float)
+    ma, mb, rel, se = _paired_change(a, b)
+    return ma, mb, len(a), rel, se
+
+
 def dt_convergence(trials: pd.DataFrame) -> pd.DataFrame | None:
     """Each Table I mean at the largest (shipped) dt and at every smaller dt, and the change.
 
-    rel_change = mean / ref_mean - 1, with a 95% CI from the delta method:
-    se = |mean / ref_mean| sqrt((se / mean)^2 + (se_ref / ref_mean)^2). within_2pct: the point
-    estimate is below 2% in size; shown_within_2pct: the whole CI lies inside +-2%, i.e. the
-    sample is large enough to show it.
+    Paired where the two dt share trial seeds (a rerun of the same sweep points with dt halved,
+    e.g. sweeps/dt_convergence.toml beside sweeps/table1.toml): the change is measured on the
+    seeds run at both (`_paired_cell`), which cancels the spread between arenas. Otherwise the
+    samples are independent: rel_change = mean / ref_mean - 1 with a 95% CI from the delta
+    method, se = |mean / ref_mean| sqrt((se / mean)^2 + (se_ref / ref_mean)^2).
+    within_2pct: the point estimate is below 2% in size; shown_within_2pct: the whole CI lies
+    inside +-2%, i.e. the sample is large enough to show it.
 
     Returns:
         One row per (controller, shape, metric, smaller dt), or None unless dt_s varies.
@@ -211,21 +254,29 @@ def dt_convergence(trials: pd.DataFrame) -> pd.DataFrame | None:
     rows = []
     for (controller, shape), cell in trials.groupby(stats.CONDITION_KEYS, sort=True):
         dts = sorted(set(cell[DT_AXIS]), reverse=True)
-        for metric in stats.TABLE1_METRICS:
-            m0, s0, n0 = _cell_stats(cell[cell[DT_AXIS] == dts[0]], metric)
-            for dt in dts[1:]:
-                m1, s1, n1 = _cell_stats(cell[cell[DT_AXIS] == dt], metric)
-                rel = m1 / m0 - 1 if m0 else math.nan
-                se = (
-                    abs(m1 / m0) * math.sqrt((s1 / m1) ** 2 + (s0 / m0) ** 2)
-                    if m0 and m1
-                    else (math.nan)
-                )
+        ref = cell[cell[DT_AXIS] == dts[0]]
+        for dt in dts[1:]:
+            other = cell[cell[DT_AXIS] == dt]
+            paired = "seed" in cell and bool(set(ref["seed"]) & set(other["seed"]))
+            for metric in stats.TABLE1_METRICS:
+                if paired:
+                    m0, m1, n, rel, se = _paired_cell(ref, other, metric)
+                    n0 = n1 = n
+                else:
+                    m0, s0, n0 = _cell_stats(ref, metric)
+                    m1, s1, n1 = _cell_stats(other, metric)
+                    rel = m1 / m0 - 1 if m0 else math.nan
+                    se = (
+                        abs(m1 / m0) * math.sqrt((s1 / m1) ** 2 + (s0 / m0) ** 2)
+                        if m0 and m1
+                        else math.nan
+                    )
                 rows.append(
                     {
                         "controller": controller,
                         "shape": shape,
                         "metric": metric,
+                        "paired": paired,
                         "dt_ref_s": dts[0],
                         "dt_s": dt,
                         "ref_mean": m0,

@@ -125,6 +125,10 @@ def _orientation_markdown(table: pd.DataFrame | None) -> str:
     return markdown_table(pd.DataFrame(cells))
 
 
+def _dt_list(trials: pd.DataFrame) -> str:
+    return ", ".join(f"{d:g}" for d in sorted(set(trials[fidelity.DT_AXIS]), reverse=True))
+
+
 def _dt_markdown(table: pd.DataFrame) -> str:
     scale = table["metric"].map(lambda m: figures.DISPLAY[m][2])
     cells = {
@@ -132,6 +136,7 @@ def _dt_markdown(table: pd.DataFrame) -> str:
         "shape": table["shape"],
         "metric": table["metric"].map(figures.metric_label),
         "dt (s)": [f"{a:g} → {b:g}" for a, b in zip(table["dt_ref_s"], table["dt_s"], strict=True)],
+        "paired": table["paired"].map({True: "yes", False: "no"}),
         "mean at dt": [
             f"{_num(v)} (n {n})"
             for v, n in zip(table["ref_mean"] * scale, table["ref_n"], strict=True)
@@ -298,12 +303,15 @@ def write_report(
         raise ValueError(f"vector format must be pdf or svg, got {vector!r}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    dt_table = fidelity.dt_convergence(trials)
+    dt_trials = trials
+    if dt_table is not None:  # every other table: the shipped dt only
+        trials = fidelity.at_reference_dt(trials)
     by_shape = stats.shape_table(trials, n_boot, seed)
     points = stats.point_summary(trials, n_boot, seed)
     comparison = stats.comparison_table(trials, n_boot, seed)
     axes = stats.sweep_axes(trials)
     orientation = fidelity.orientation_table(trials)
-    dt_table = fidelity.dt_convergence(trials)
     effect_factors = [f for f in fidelity.factors(trials) if f != fidelity.DT_AXIS]
     effects = fidelity.factor_effects(trials, effect_factors) if effect_factors else None
     tables = {
@@ -329,6 +337,18 @@ def write_report(
         f"{counts.get('timeout', 0)} timeout, **{counts.get('diverged', 0)} diverged** "
         "(diverged trials are excluded from every statistic and figure).",
         "",
+    ]
+    if dt_table is not None:
+        rerun = dt_trials.drop(trials.index)
+        rerun_counts = rerun["status"].value_counts()
+        md += [
+            f"A further {len(rerun)} trials at a smaller dt ({_dt_list(rerun)} s; "
+            f"{rerun_counts.get('diverged', 0)} diverged) appear only in the section "
+            "\"Timestep convergence\"; every other table and figure uses each condition's "
+            f"largest dt ({_dt_list(trials)} s).",
+            "",
+        ]
+    md += [
         "Time, path efficiency and angular error (AE) statistics are over successful trials only. "
         "Success rate = successes / (trials − diverged), with a Wilson 95% CI. "
         f"Mean CIs are 95% percentile bootstrap intervals ({n_boot} resamples, numpy seed {seed}). "
@@ -385,14 +405,17 @@ def write_report(
             "## Timestep convergence",
             "",
             "Each Table I mean at the largest dt (the shipped one) and at the smaller one, with "
-            "the control period kept (more substeps). Change = mean / reference − 1, 95% CI by "
-            "the delta method from the two standard errors (independent samples). The claim is "
-            "|change| < 2%; *shown* means the whole CI lies inside ±2%. "
-            "Table: [dt_convergence.csv](dt_convergence.csv).",
+            "the control period kept (more substeps). Change = mean / reference − 1. Where the "
+            "two dt ran the same trial seeds (*paired*: the same start and random draws), both "
+            "means are over the seeds run at both (successful at both, for time, path "
+            "efficiency and AE) and the 95% CI is the ratio estimator's, from the paired "
+            "differences; otherwise the CI is the delta method's from the two standard errors "
+            "(independent samples). The claim is |change| < 2%; *shown* means the whole CI "
+            "lies inside ±2%. Table: [dt_convergence.csv](dt_convergence.csv).",
             "",
             _dt_markdown(dt_table),
         ]
-        add_figure(fidelity.dt_figure(dt_table, trials, out, vector), "timestep convergence")
+        add_figure(fidelity.dt_figure(dt_table, dt_trials, out, vector), "timestep convergence")
     if set(fidelity.ARENA_AXES) & set(axes):
         md += [
             "## Arena sensitivity",
@@ -446,7 +469,7 @@ def write_report(
     md.append(_points_markdown(points, axes, [r["source"] for r in provenance]))
 
     md += ["## Provenance", ""]
-    md += [_provenance_markdown(r, trials, i + 1) for i, r in enumerate(provenance)]
+    md += [_provenance_markdown(r, dt_trials, i + 1) for i, r in enumerate(provenance)]
     written.append(out / "report.md")
     written[-1].write_text("\n".join(md), encoding="utf-8")
     return written

@@ -74,6 +74,55 @@ def test_dt_convergence_equals_independent_pandas():
     assert fidelity.dt_convergence(trials[trials["dt_s"] == 0.01]) is None
 
 
+def test_paired_dt_convergence_equals_a_loop_over_seeds():
+    """A rerun at half dt with the reference's seeds is compared seed by seed: means over the
+    seeds at both dt (successful at both for a metric), CI from the paired differences."""
+    trials = make_trials({"dt_s": [0.01, 0.005]})
+    fine = trials["dt_s"] == 0.005
+    # The rerun's trial k repeats the reference's seed k; drop some, so the sets differ.
+    ref_seed = trials[~fine].set_index(["controller", "object_shape", "trial"])["seed"]
+    keys = pd.MultiIndex.from_frame(trials.loc[fine, ["controller", "object_shape", "trial"]])
+    trials.loc[fine, "seed"] = ref_seed.reindex(keys).to_numpy()
+    trials = trials.drop(trials[fine & (trials["trial"] >= 10)].index)
+    table = fidelity.dt_convergence(trials)
+    assert table["paired"].all() and len(table) == 2 * 3 * 4
+    for r in table.itertuples():
+        cell = trials[(trials["controller"] == r.controller) & (trials["object_shape"] == r.shape)]
+        by_seed = {dt: cell[cell["dt_s"] == dt].set_index("seed") for dt in (0.01, 0.005)}
+        a, b = [], []
+        for s in by_seed[0.005].index:
+            if s not in by_seed[0.01].index:
+                continue
+            x, y = by_seed[0.01].loc[s], by_seed[0.005].loc[s]
+            if r.metric == "success_rate":
+                if "diverged" not in (x["status"], y["status"]):
+                    a.append(float(x["status"] == "success"))
+                    b.append(float(y["status"] == "success"))
+            elif x["status"] == "success" and y["status"] == "success":
+                a.append(x[r.metric])
+                b.append(y[r.metric])
+        a, b = np.array(a), np.array(b)
+        rel = b.mean() / a.mean() - 1
+        # se of the ratio of means by linearisation, written out
+        resid = b / a.mean() - b.mean() * a / a.mean() ** 2
+        half = Z * resid.std(ddof=1) / np.sqrt(len(a))
+        expected = (a.mean(), b.mean(), len(a), len(a))
+        assert (r.ref_mean, r.mean, r.ref_n, r.n) == pytest.approx(expected)
+        assert r.n <= 10
+        assert r.rel_change == pytest.approx(rel)
+        assert (r.rel_ci_low, r.rel_ci_high) == pytest.approx((rel - half, rel + half))
+        assert r.shown_within_2pct == (rel - half > -0.02 and rel + half < 0.02)
+
+
+def test_paired_change_is_exact_for_a_constant_ratio():
+    """b = 1.01 a for every pair: the change is 1% with a zero-width CI, however spread a is
+    (the unpaired CI would be as wide as the spread)."""
+    a = np.random.default_rng(0).gamma(2.0, 50.0, 200)
+    ma, mb, rel, se = fidelity._paired_change(a, 1.01 * a)
+    assert rel == pytest.approx(0.01) and se == pytest.approx(0.0, abs=1e-12)
+    assert (ma, mb) == pytest.approx((a.mean(), 1.01 * a.mean()))
+
+
 def test_factor_effects_against_the_default_baseline_equal_independent_pandas():
     trials = make_trials({"object_memory": [True, False], "walk_turn_rate": [0.25, 1.0, 4.0]})
     assert fidelity.factors(trials) == ["walk_turn_rate", "object_memory"]
@@ -131,6 +180,14 @@ def test_report_sections_for_a_dt_sweep_and_the_arena_figure(tmp_path):
     assert "**Where it matches and where not**" in text
     assert "## Analysis\n\nMeasured: memory off lengthens the search." in text
     assert "## Arena sensitivity" not in text
+    # Table I and the per-shape tables: the shipped (largest) dt only; the rerun's trials are
+    # counted in the header and used in the timestep section alone.
+    shipped = dt[dt["dt_s"] == 0.01]
+    written = pd.read_csv(out / "comparison.csv")
+    expected = fidelity.comparison_csv(stats.comparison_table(shipped, n_boot=50))
+    pd.testing.assert_frame_equal(written, expected.reset_index(drop=True), check_dtype=False)
+    assert f"{len(shipped)} trials" in text
+    assert f"A further {len(dt) - len(shipped)} trials at a smaller dt (0.005 s" in text
     arena = make_trials({"arena_width_m": [4.0, 5.0], "goal_distance_m": [2.0, 2.5]}, n=4)
     paths = fidelity.arena_figure(arena, tmp_path, "svg")
     assert [p.name for p in paths] == ["arena_sensitivity.png", "arena_sensitivity.svg"]

@@ -1,5 +1,6 @@
 """Sweeps: files, grid, padding, resume, validation, divergence, replay (CPU, tiny arenas)."""
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -415,3 +416,17 @@ def test_shipped_sweep_files():
     else:
       assert f.trials >= 1000, name
     assert math.isfinite(f.seed)
+
+
+def test_dt_convergence_repeats_table1_with_half_the_timestep():
+  """The timestep rerun pairs with table1 trial by trial: the same points in the same order
+  and the same seed, so every trial seed is table1's, and only dt_s differs (halved)."""
+  root = Path(__file__).resolve().parents[1] / "sweeps"
+  t1, fine = sweep.load(root / "table1.toml"), sweep.load(root / "dt_convergence.toml")
+  assert len(t1.points) == len(fine.points) and fine.trials == t1.trials
+  assert (fine.seed, fine.n_slots) == (t1.seed, t1.n_slots)
+  for p, q in zip(t1.points, fine.points, strict=True):
+    assert p.point_id == q.point_id
+    assert q.scenario.dt_s == p.scenario.dt_s / 2 == config.Scenario().dt_s / 2
+    assert q.scenario.control_dt_s == p.scenario.control_dt_s
+    assert dataclasses.replace(q.scenario, dt_s=p.scenario.dt_s) == p.scenario
