@@ -77,6 +77,8 @@ changed (its resolved hash: every point's full scenario, trials, seed, n_slots, 
 is refused unless ``--restart`` (discard old results) or ``--force`` (keep the finished trials
 whose scenario, seed and backend are still those of the new sweep, and run the rest) is given.
 A second run into a folder that a running sweep holds is refused (``run_sweep``).
+``--points P,Q`` runs only those points (the table then holds their trials alone); the same
+command without it later runs the rest, so a sweep can be split by point over several jobs.
 
 Replay: ``mjx-swarm replay FILE --point P --trial T`` runs that one trial alone, with the sweep's
 n_slots and the trial's seed, and prints its metrics; they equal the sweep's row exactly (tested
@@ -775,7 +777,7 @@ def run_sweep(sweep: Sweep, out: str | Path, **kw) -> SweepRun:
 
 def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv: bool = False,
                force: bool = False, restart: bool = False, chunk: int | None = None,
-               concurrent: int = 1,
+               concurrent: int = 1, points: Sequence[int] | None = None,
                progress_factory: Callable[[int], Callable[[int, int], None]] | None = None,
                log: Callable[[str], None] | None = None) -> SweepRun:
   """Runs every trial of ``sweep`` not already finished in ``out``; writes the results.
@@ -791,6 +793,8 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
     concurrent: chunks run at once, each driven by its own thread (mjx). A GPU stepping one
       small batch waits on kernel launches, so the batches of several compile groups (say,
       the shapes of a Table I sweep) overlap. Results do not depend on it.
+    points: run only these point ids now (``--points``); the table then holds their trials
+      alone, and a later run without it runs the rest. Results do not depend on it.
     progress_factory: called with the number of trials to run; returns progress(done, total).
     log: called with one-line messages.
 
@@ -804,6 +808,7 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
   if chunk is not None:
     _check_int("--chunk", chunk, 1)
   _check_int("--concurrent", concurrent, 1)
+  selected = select_points(sweep, points)
   backend = rollout.resolve_backend(sweep.backend if backend is None else backend)
   out = Path(out)
   resolved = sweep.resolved(backend)
@@ -838,14 +843,17 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
         old_trials["trial"] < sweep.trials)
     kept = old_trials[ok].drop_duplicates(["point_id", "trial"], keep="first")
     done = set(zip(kept["point_id"].astype(int), kept["trial"].astype(int), strict=True))
-  n_total = len(sweep.points) * sweep.trials
-  reused = len(done)
+  n_total = len(selected) * sweep.trials
+  reused = sum(pid in selected for pid, _ in done)
   if writer and (out / PARTS).is_dir():
     _prune_inflight(out, hashes, done)
   inflight = _read_inflight(out, hashes, done)
-  chunks = plan(sweep, backend, done, chunk, share=concurrent, inflight=list(inflight))
+  later = {(pid, tr) for pid in range(len(sweep.points)) if pid not in selected
+           for tr in range(sweep.trials)}  # points left for a later run (--points)
+  chunks = plan(sweep, backend, done | later, chunk, share=concurrent, inflight=list(inflight))
   n_todo = n_total - reused
-  log(f"sweep {sweep.name}: {len(sweep.points)} points x {sweep.trials} trials = {n_total}; "
+  only = "" if len(selected) == len(sweep.points) else f" (--points {_id_list(selected)})"
+  log(f"sweep {sweep.name}: {len(selected)} points{only} x {sweep.trials} trials = {n_total}; "
       f"{reused} finished on disk, {n_todo} to run in {len(chunks)} chunk(s) on {backend} "
       f"({n_devices(backend)} device(s)), {len(groups(sweep))} compile group(s), "
       f"n_slots {sweep.n_slots}" + (f"; {len(inflight)} continue from checkpoints"
@@ -967,7 +975,24 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
         paths=[], backend=backend, ran=ran, reused=reused, wall_s=time.perf_counter() - t0,
         compile_s=compile_s, provenance={})
   return _finish(sweep, out, backend, fp, resolved, sessions + [session], csv, ran, reused,
-                 time.perf_counter() - t0, compile_s)
+                 time.perf_counter() - t0, compile_s, selected)
+
+
+def select_points(sweep: Sweep, points: Sequence[int] | None) -> list[int]:
+  """The point ids a run covers: all, or ``points`` (checked against the sweep's ids)."""
+  if points is None:
+    return [p.point_id for p in sweep.points]
+  ids = sorted(set(points))
+  bad = [p for p in ids if isinstance(p, bool) or not isinstance(p, int)
+         or not 0 <= p < len(sweep.points)]
+  if bad or not ids:
+    raise SweepError(f"--points: {bad or 'none given'} not point ids of sweep {sweep.name!r}; "
+                     f"allowed: 0..{len(sweep.points) - 1} (comma-separated)")
+  return ids
+
+
+def _id_list(ids: Sequence[int]) -> str:
+  return ",".join(str(i) for i in ids)
 
 
 def _now() -> str:
@@ -975,14 +1000,15 @@ def _now() -> str:
 
 
 def _finish(sweep, out, backend, fp, resolved, sessions, csv, ran, reused, wall_s,
-            compile_s) -> SweepRun:
+            compile_s, selected) -> SweepRun:
   trials, traj = _read_parts(out)
-  hashes = {p.point_id: point_hash(sweep, p.point_id, backend) for p in sweep.points}
+  hashes = {p.point_id: point_hash(sweep, p.point_id, backend) for p in sweep.points
+            if p.point_id in selected}
   ok = trials["point_hash"].eq(trials["point_id"].map(hashes)) & (trials["trial"] < sweep.trials)
   trials = (trials[ok].drop_duplicates(["point_id", "trial"], keep="first")
             .sort_values(["point_id", "trial"]).drop(columns="point_hash")
             .reset_index(drop=True))
-  want = len(sweep.points) * sweep.trials
+  want = len(selected) * sweep.trials
   got = set(zip(trials["point_id"], trials["trial"], strict=True))
   if len(trials) != want or len(got) != want:
     raise RuntimeError(f"sweep {sweep.name}: {len(got)} distinct trials on disk, expected {want}")
@@ -999,6 +1025,7 @@ def _finish(sweep, out, backend, fp, resolved, sessions, csv, ran, reused, wall_
       sweep=resolved, sweep_name=sweep.name, sweep_file=sweep.source, sweep_hash=fp,
       description=sweep.description, n_trials=len(trials), n_points=len(sweep.points),
       trials_per_point=sweep.trials, n_slots=sweep.n_slots, backend=backend,
+      points_run=None if len(selected) == len(sweep.points) else list(selected),
       compile_groups=len(groups(sweep)),
       wall_s=sum(s.get("wall_s", 0.0) for s in sessions),
       compile_s=sum(s.get("compile_s", 0.0) for s in sessions), sessions=sessions,
@@ -1068,6 +1095,9 @@ def register(sub) -> None:
   p.add_argument("--concurrent", type=int, default=1,
                  help="chunks run at once, one thread each (mjx: overlaps the batches of "
                  "several compile groups on one GPU)")
+  p.add_argument("--points", type=_point_ids, default=None, metavar="P,Q,...",
+                 help="run only these point ids (the table holds their trials alone; a later "
+                 "run without --points runs the rest)")
   p.add_argument("--quiet", action="store_true", help="no progress bar")
   p.set_defaults(func=cmd_sweep)
   r = sub.add_parser("replay", help="replay one trial of a sweep alone and print its metrics",
@@ -1083,6 +1113,15 @@ def register(sub) -> None:
   r.add_argument("--results", type=Path, default=None,
                  help="results folder of the sweep: compare with its row (exit 1 if different)")
   r.set_defaults(func=cmd_replay)
+
+
+def _point_ids(text: str) -> list[int]:
+  import argparse
+  try:
+    return [int(x) for x in text.split(",")]
+  except ValueError:
+    raise argparse.ArgumentTypeError(
+        f"expected comma-separated point ids such as 1,3,5, got {text!r}") from None
 
 
 def _interrupt(_signum, _frame):
@@ -1102,7 +1141,7 @@ def cmd_sweep(args) -> int:
   try:
     res = run_sweep(sweep, out, backend=args.backend, csv=args.csv, force=args.force,
                     restart=args.restart, chunk=args.chunk, concurrent=args.concurrent,
-                    progress_factory=factory, log=log)
+                    points=args.points, progress_factory=factory, log=log)
   except KeyboardInterrupt:
     print(f"\ninterrupted: finished trials are saved in {out}; run the same command to resume",
           file=sys.stderr)

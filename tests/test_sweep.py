@@ -138,6 +138,26 @@ def test_concurrent_chunks_give_the_sequential_results(grid_run, tmp_path):
   pd.testing.assert_frame_equal(conc.trajectories, res.trajectories)
 
 
+def test_points_subset_then_the_rest_give_the_full_results(grid_run, tmp_path):
+  """--points runs those points alone (their rows equal the full sweep's); the same command
+  without it runs only the other points and writes the whole table."""
+  s, res, _ = grid_run
+  cols = ["point_id", "trial", "seed", *METRICS]
+  part = sweep.run_sweep(s, tmp_path / "o", points=[3, 1])
+  assert part.ran == 4 and sorted(set(part.trials["point_id"])) == [1, 3]
+  assert part.provenance["points_run"] == [1, 3]
+  full = res.trials[res.trials["point_id"].isin([1, 3])].reset_index(drop=True)
+  pd.testing.assert_frame_equal(part.trials[cols], full[cols])
+  assert set(zip(part.trajectories.point_id, part.trajectories.trial, strict=True)) == {
+      (1, 0), (3, 0)}
+  rest = sweep.run_sweep(s, tmp_path / "o")
+  assert (rest.ran, rest.reused) == (4, 4) and rest.provenance["points_run"] is None
+  pd.testing.assert_frame_equal(rest.trials[cols], res.trials[cols])
+  for bad in ([4], [-1], []):
+    with pytest.raises(sweep.SweepError, match=r"--points: .*allowed: 0\.\.3"):
+      sweep.run_sweep(s, tmp_path / "o", points=bad)
+
+
 def test_a_second_sweep_into_a_busy_folder_is_refused(tmp_path):
   """While one process holds the results folder, another sweep into it stops before running."""
   import fcntl
