@@ -244,7 +244,8 @@ def dt_convergence(trials: pd.DataFrame) -> pd.DataFrame | None:
     samples are independent: rel_change = mean / ref_mean - 1 with a 95% CI from the delta
     method, se = |mean / ref_mean| sqrt((se / mean)^2 + (se_ref / ref_mean)^2).
     within_2pct: the point estimate is below 2% in size; shown_within_2pct: the whole CI lies
-    inside +-2%, i.e. the sample is large enough to show it.
+    inside +-2%, i.e. the sample is large enough to show it; n_for_2pct_ci: the sample that
+    would narrow the CI to +-2% at the spread measured.
 
     Returns:
         One row per (controller, shape, metric, smaller dt), or None unless dt_s varies.
@@ -291,9 +292,18 @@ def dt_convergence(trials: pd.DataFrame) -> pd.DataFrame | None:
                             -DT_TOLERANCE < rel - stats.Z95 * se
                             and rel + stats.Z95 * se < DT_TOLERANCE
                         ),
+                        "n_for_2pct_ci": _n_for_half_width(se, n1, DT_TOLERANCE),
                     }
                 )
     return stats.sort_shapes(pd.DataFrame(rows), ["controller", "shape"])
+
+
+def _n_for_half_width(se: float, n: int, half: float) -> float:
+    """Trials (pairs, or trials per dt with both samples grown in proportion) that would make
+    the 95% CI +-half wide at the spread measured: se scales as 1 / sqrt(n)."""
+    if not (n and math.isfinite(se)):
+        return math.nan
+    return float(math.ceil(n * (stats.Z95 * se / half) ** 2))
 
 
 def comparison_facts(comparison: pd.DataFrame) -> str:

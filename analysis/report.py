@@ -154,6 +154,7 @@ def _dt_markdown(table: pd.DataFrame) -> str:
         ],
         "< 2%": table["within_2pct"].map({True: "yes", False: "no"}),
         "shown": table["shown_within_2pct"].map({True: "yes", False: "no"}),
+        "n for ±2% CI": ["–" if pd.isna(v) else f"{v:,.0f}" for v in table["n_for_2pct_ci"]],
     }
     return markdown_table(pd.DataFrame(cells))
 
@@ -411,7 +412,9 @@ def write_report(
             "efficiency and AE) and the 95% CI is the ratio estimator's, from the paired "
             "differences; otherwise the CI is the delta method's from the two standard errors "
             "(independent samples). The claim is |change| < 2%; *shown* means the whole CI "
-            "lies inside ±2%. Table: [dt_convergence.csv](dt_convergence.csv).",
+            "lies inside ±2%; *n for ±2% CI* is the sample (pairs, or trials per dt) that would "
+            "narrow the CI to ±2% at the spread measured. "
+            "Table: [dt_convergence.csv](dt_convergence.csv).",
             "",
             _dt_markdown(dt_table),
         ]

@@ -112,6 +112,7 @@ def test_paired_dt_convergence_equals_a_loop_over_seeds():
         assert r.rel_change == pytest.approx(rel)
         assert (r.rel_ci_low, r.rel_ci_high) == pytest.approx((rel - half, rel + half))
         assert r.shown_within_2pct == (rel - half > -0.02 and rel + half < 0.02)
+        assert r.n_for_2pct_ci == np.ceil(len(a) * (half / 0.02) ** 2)
 
 
 def test_paired_change_is_exact_for_a_constant_ratio():
