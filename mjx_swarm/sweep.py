@@ -853,7 +853,7 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
   chunks = plan(sweep, backend, done | later, chunk, share=concurrent, inflight=list(inflight))
   n_todo = n_total - reused
   only = "" if len(selected) == len(sweep.points) else f" (--points {_id_list(selected)})"
-  log(f"sweep {sweep.name}: {len(selected)} points{only} x {sweep.trials} trials = {n_total}; "
+  log(f"sweep {sweep.name}: {len(selected)} point(s){only} x {sweep.trials} trials = {n_total}; "
       f"{reused} finished on disk, {n_todo} to run in {len(chunks)} chunk(s) on {backend} "
       f"({n_devices(backend)} device(s)), {len(groups(sweep))} compile group(s), "
       f"n_slots {sweep.n_slots}" + (f"; {len(inflight)} continue from checkpoints"

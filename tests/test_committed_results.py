@@ -59,3 +59,38 @@ def test_comparison_csv_recomputes_from_the_trials(trials):
     p_real = real.loc[shape, "successes"] / real.loc[shape, "trials"]
     assert r.real_mean == pytest.approx(p_real)
     assert r.within_1sd == (abs(p - p_real) <= r.real_sd + 1e-12)
+
+
+DT_DATA = sorted((RESULTS / "dt_data").glob("*/trials.parquet"))
+
+
+@pytest.mark.skipif(not DT_DATA, reason="no committed timestep rerun")
+def test_dt_convergence_csv_recomputes_from_the_paired_trials(trials):
+  """Each row of dt_convergence.csv from the trials run at both dt (same point, trial and
+  seed): the ratio of means over the pairs and its linearised 95% CI, in plain pandas."""
+  table = pd.read_csv(RESULTS / "dt_convergence.csv")
+  fine = pd.concat([pd.read_parquet(p) for p in DT_DATA], ignore_index=True)
+  assert set(trials.dt_s) == {0.01} and set(fine.dt_s) == {0.005}
+  assert not fine.duplicated(["point_id", "trial"]).any()
+  pairs = trials.merge(fine, on=["point_id", "trial"], suffixes=("_a", "_b"))
+  assert len(pairs) == len(fine) and (pairs.seed_a == pairs.seed_b).all()
+  assert table.paired.all() and len(table) == 4 * pairs.groupby(
+      ["controller_a", "object_shape_a"]).ngroups
+  for r in table.itertuples():
+    cell = pairs[(pairs.controller_a == r.controller) & (pairs.object_shape_a == r.shape)]
+    if r.metric == "success_rate":
+      keep = (cell.status_a != "diverged") & (cell.status_b != "diverged")
+      a = (cell.status_a[keep] == "success").to_numpy(float)
+      b = (cell.status_b[keep] == "success").to_numpy(float)
+    else:
+      keep = (cell.status_a == "success") & (cell.status_b == "success")
+      a = cell.loc[keep, f"{r.metric}_a"].to_numpy(float)
+      b = cell.loc[keep, f"{r.metric}_b"].to_numpy(float)
+    ratio = b.mean() / a.mean()
+    half = 1.959963984540054 * np.std((b - ratio * a) / a.mean(), ddof=1) / np.sqrt(len(a))
+    assert (r.n, r.ref_n) == (len(a), len(a))
+    np.testing.assert_allclose([r.ref_mean, r.mean, r.rel_change], [a.mean(), b.mean(),
+                                                                    ratio - 1], rtol=1e-9)
+    np.testing.assert_allclose([r.rel_ci_low, r.rel_ci_high],
+                               [ratio - 1 - half, ratio - 1 + half], rtol=1e-9, atol=1e-12)
+    assert r.shown_within_2pct == (-0.02 < ratio - 1 - half and ratio - 1 + half < 0.02)
