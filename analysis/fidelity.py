@@ -195,13 +195,14 @@ def factor_effects(
     return stats.sort_shapes(pd.DataFrame(rows), ["controller", "shape", "factor"])
 
 
-def at_reference_dt(trials: pd.DataFrame) -> pd.DataFrame:
-    """The trials at their condition's largest (shipped) dt: what every table but the timestep
-    convergence uses when a results set holds a halved-dt rerun beside the shipped one."""
+def at_reference_dt(trials: pd.DataFrame) -> pd.Series:
+    """True for the trials at their condition's largest (shipped) dt: what every table but the
+    timestep convergence uses when a results set holds a halved-dt rerun beside the shipped
+    one."""
     if DT_AXIS not in trials:
-        return trials
+        return pd.Series(True, index=trials.index)
     largest = trials.groupby(stats.CONDITION_KEYS)[DT_AXIS].transform("max")
-    return trials[trials[DT_AXIS] == largest]
+    return trials[DT_AXIS] == largest
 
 
 def _paired_change(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float, float]:

@@ -305,9 +305,10 @@ def write_report(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     dt_table = fidelity.dt_convergence(trials)
-    dt_trials = trials
+    dt_trials, rerun = trials, None
     if dt_table is not None:  # every other table: the shipped dt only
-        trials = fidelity.at_reference_dt(trials)
+        shipped = fidelity.at_reference_dt(trials)
+        trials, rerun = trials[shipped], trials[~shipped]
     by_shape = stats.shape_table(trials, n_boot, seed)
     points = stats.point_summary(trials, n_boot, seed)
     comparison = stats.comparison_table(trials, n_boot, seed)
@@ -339,8 +340,7 @@ def write_report(
         "(diverged trials are excluded from every statistic and figure).",
         "",
     ]
-    if dt_table is not None:
-        rerun = dt_trials.drop(trials.index)
+    if rerun is not None:
         rerun_counts = rerun["status"].value_counts()
         md += [
             f"A further {len(rerun)} trials at a smaller dt ({_dt_list(rerun)} s; "

@@ -456,8 +456,9 @@ class Chunk:
 
 def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
          limit: int | None = None, share: int = 1,
-         inflight: Sequence[tuple[int, int]] = ()) -> list[Chunk]:
-  """The chunks that run the trials not in ``done``.
+         inflight: Sequence[tuple[int, int]] = (),
+         points: Sequence[int] | None = None) -> list[Chunk]:
+  """The chunks that run the trials not in ``done`` (of ``points`` only, if given).
 
   One pool per group: its recorded (trajectory) trials first, then the trials of ``inflight``
   that continue from checkpoints, each in a slot of its own from the start.
@@ -465,9 +466,8 @@ def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
   resumable = set(inflight)
   chunks = []
   for gi, g in enumerate(groups(sweep)):
-    model = scene.build_model(sweep.points[g.point_ids[0]].scenario, sweep.n_slots)
-    todo = [(pid, tr) for pid in g.point_ids for tr in range(sweep.trials)
-            if (pid, tr) not in done]
+    todo = [(pid, tr) for pid in g.point_ids if points is None or pid in points
+            for tr in range(sweep.trials) if (pid, tr) not in done]
     rec = [j for j in todo if j[1] < sweep.trajectory_trials]
     rest = [j for j in todo if j[1] >= sweep.trajectory_trials]
     cont = [j for j in rest if j in resumable]
@@ -479,6 +479,7 @@ def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
       every = max(1, round(sweep.trajectory_every_s / dt))
     jobs = rec + rest  # one pool of `size` slots runs them all, the recorded ones first
     if jobs:
+      model = scene.build_model(sweep.points[g.point_ids[0]].scenario, sweep.n_slots)
       size = max(chunk_size(model, backend, len(jobs), limit, share), len(rec) + len(cont))
       size = -(-size // n_devices(backend)) * n_devices(backend)
       chunks.append(Chunk(group=gi, jobs=jobs, size=size, record_every=every,
@@ -848,9 +849,8 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
   if writer and (out / PARTS).is_dir():
     _prune_inflight(out, hashes, done)
   inflight = _read_inflight(out, hashes, done)
-  later = {(pid, tr) for pid in range(len(sweep.points)) if pid not in selected
-           for tr in range(sweep.trials)}  # points left for a later run (--points)
-  chunks = plan(sweep, backend, done | later, chunk, share=concurrent, inflight=list(inflight))
+  chunks = plan(sweep, backend, done, chunk, share=concurrent, inflight=list(inflight),
+                points=selected)
   n_todo = n_total - reused
   only = "" if len(selected) == len(sweep.points) else f" (--points {_id_list(selected)})"
   log(f"sweep {sweep.name}: {len(selected)} point(s){only} x {sweep.trials} trials = {n_total}; "
