@@ -15,9 +15,15 @@ BASE = dict(n_robots=3, arena_width_m=1.6, arena_height_m=1.2, goal_distance_m=0
             object_size_m=0.3, init_x_min_m=-0.1, init_x_max_m=0.25, init_y_min_m=-0.55,
             init_y_max_m=0.55, timeout_s=6.0)
 # Digests of the recordings and metrics of commit 57ab917 with ls_iterations 20 (the physics of
-# issue 7's solver and contact settings, before issue 9 merged) for the scenarios of
-# test_defaults_are_bit_identical_to_before, on the mujoco backend of this CPU.
-BEFORE = {"seed": "993ece5fac643b36", "chen2015": "f17ae4e0ffa738dd"}
+# the solver and contact settings before faults, noise, obstacles and the moving goal merged) for
+# the scenarios of test_defaults_are_bit_identical_to_before, on the mujoco backend of this CPU,
+# by MuJoCo version: the C engine's float32 rounding moves between releases (4.0.1 -> 4.1.0: the
+# seed circle's object pose by at most 3e-8 m, its path length by 1.2e-7 m; chen2015 unchanged).
+# Each was computed by running that commit's code on that MuJoCo release.
+BEFORE_BY_MUJOCO = {
+    "4.0.1": {"seed": "993ece5fac643b36", "chen2015": "f17ae4e0ffa738dd"},
+    "4.1.0": {"seed": "e57dcf44a1698265", "chen2015": "f17ae4e0ffa738dd"},
+}
 OBSERVE = jax.jit(controller.observe, static_argnums=1)
 NOISE = jax.jit(controller.add_noise)
 BLIND = jax.jit(controller.blind)
@@ -28,6 +34,16 @@ def _run(scenarios, seeds, n_slots=None, record_every=5, static=None):
   if static is not None:
     prep = dataclasses.replace(prep, static=static(prep.static))
   return rollout.run(prep, backend="mujoco", record_every=record_every)
+
+
+def _before() -> dict:
+  import mujoco
+  if mujoco.__version__ not in BEFORE_BY_MUJOCO:
+    pytest.fail(f"no digest of commit 57ab917 for mujoco {mujoco.__version__} (have: "
+                f"{sorted(BEFORE_BY_MUJOCO)}); compute it by running that commit on this release "
+                "(scene.LS_ITERATIONS = 20) or install the tested pair: pip install -c "
+                "constraints.txt -e .")
+  return BEFORE_BY_MUJOCO[mujoco.__version__]
 
 
 def _digest(r):
@@ -56,10 +72,10 @@ def test_defaults_are_bit_identical_to_before(seed_default):
   s = _scenario("seed")
   st = params.static_of(s, 4)
   assert (st.n_obstacles, st.n_waypoints, st.faults, st.noise) == (0, 0, False, False)
-  assert _digest(seed_default) == BEFORE["seed"]
+  assert _digest(seed_default) == _before()["seed"]
   assert (seed_default.table["n_failed"] == 0).all()
   chen = _run([_scenario("chen2015")] * 2, SEEDS, n_slots=4)
-  assert _digest(chen) == BEFORE["chen2015"]
+  assert _digest(chen) == _before()["chen2015"]
 
 
 def test_fault_code_at_fraction_zero_is_bit_identical():
@@ -67,7 +83,7 @@ def test_fault_code_at_fraction_zero_is_bit_identical():
   nothing. Bit-identical to the default program."""
   on = _run([_scenario("seed")] * 2, SEEDS, n_slots=4,
             static=lambda st: dataclasses.replace(st, faults=True))
-  assert _digest(on) == BEFORE["seed"]
+  assert _digest(on) == _before()["seed"]
 
 
 def test_noise_code_at_rate_zero_changes_no_reading(seed_default):
