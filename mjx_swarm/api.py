@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from mjx_swarm import config, rollout
+from mjx_swarm import progress as progress_bar
 
 SUMMARY_METRICS = ("time_s", "path_efficiency", "angular_error_deg")
 
@@ -65,7 +66,8 @@ def run(scenario: config.Scenario | None = None, *, n_arenas: int | None = None,
     n_arenas: number of trials, run as one batch (default: sized to the device).
     seed: the run's seed; trial i uses the seed derived from (seed, 0, i).
     backend: "auto", "mjx" or "mujoco".
-    progress: optional callable progress(n_done, n_arenas).
+    progress: None (default): a progress bar on stderr when stderr is a terminal; True: a bar;
+      False: none; or a callable progress(n_done, n_arenas), which the engine calls as it goes.
     **overrides: scenario variables to change, by name (see ``config.describe()``).
 
   Returns:
@@ -79,8 +81,9 @@ def run(scenario: config.Scenario | None = None, *, n_arenas: int | None = None,
   n = n_arenas or default_arenas(backend)
   if n < 1:
     raise config.ScenarioError(f"n_arenas: must be at least 1, got {n}")
+  bar = progress_bar.resolve(progress, n, timeout_s=scenario.timeout_s)
   df, _ = run_trials([scenario] * n, [0] * n, list(range(n)), seed, backend=backend,
-                     progress=progress)
+                     progress=bar)
   return df
 
 
@@ -101,14 +104,45 @@ def summary(df: pd.DataFrame) -> pd.DataFrame:
   return out
 
 
-def format_summary(df: pd.DataFrame) -> str:
+def scenario_line(scenario: config.Scenario, *, backend: str | None = None,
+                  n_trials: int | None = None) -> str:
+  """What ran, in one line: controller, object, robots, timeout, engine and trials."""
+  shape = scenario.object_shape
+  if shape == "rectangle":
+    shape += f" (aspect {scenario.object_aspect:.3g})"
+  parts = [f"controller {scenario.controller}",
+           f"object {shape} {scenario.object_size_m:.3g} m", f"{scenario.n_robots} robots",
+           f"timeout {scenario.timeout_s:g} s"]
+  if backend is not None:
+    parts.append(f"engine {backend}")
+  if n_trials is not None:
+    parts.append(f"{n_trials} trials")
+  return "scenario: " + ", ".join(parts)
+
+
+def format_summary(df: pd.DataFrame, scenario: config.Scenario | None = None, *,
+                   backend: str | None = None) -> str:
+  """The summary of a run: what ran (with ``scenario``), successes, and each metric's n, mean,
+  sd and median over successful trials; for a Table I scenario (``reference.table1_reference``)
+  the real e-pucks' successes and mean +- sd beside them."""
+  from mjx_swarm import reference
   s = summary(df)
   a = s.attrs
-  lines = [f"successes {a['successes']}/{a['trials']}  timeouts {a['timeouts']}  "
-           f"diverged {a['diverged']} (diverged trials are excluded from the statistics)",
-           f"{'metric':<20}{'n':>6}{'mean':>12}{'sd':>12}{'median':>12}"]
+  real = reference.table1_reference(scenario) if scenario is not None else None
+  lines = [scenario_line(scenario, backend=backend, n_trials=len(df))] if scenario else []
+  lines.append(f"successes {a['successes']}/{a['trials']}  timeouts {a['timeouts']}  "
+               f"diverged {a['diverged']} (diverged trials are excluded from the statistics)")
+  if real is not None:
+    lines.append(f"real e-pucks ({real['citation']}, {real['shape']} {real['size_cm']} cm, "
+                 f"{real['mass_g']} g, 20 robots): successes {real['successes']}/{real['trials']}")
+  head = f"{'metric':<20}{'n':>6}{'mean':>12}{'sd':>12}{'median':>12}"
+  lines.append(head + ("   real e-pucks mean ± sd" if real is not None else ""))
   for name, r in s.iterrows():
-    lines.append(f"{name:<20}{int(r.n):>6d}{r['mean']:>12.3f}{r.sd:>12.3f}{r['median']:>12.3f}")
+    line = f"{name:<20}{int(r.n):>6d}{r['mean']:>12.3f}{r.sd:>12.3f}{r['median']:>12.3f}"
+    if real is not None and name in real["metrics"]:
+      m, sd = real["metrics"][name]
+      line += f"   {m:g} ± {sd:g}"
+    lines.append(line)
   return "\n".join(lines)
 
 

@@ -1133,7 +1133,8 @@ def cmd_sweep(args) -> int:
   sweep = load(args.file, trials=args.trials)
   out = args.out or Path("runs") / sweep.name
   enable_compilation_cache()
-  factory = None if args.quiet else (lambda total: cli.tqdm_progress(total, sweep.name))
+  factory = None if args.quiet else (
+      lambda total: cli.tqdm_progress(total, sweep.name, in_flight=False))
   log = lambda m: print(m, file=sys.stderr)
   # A scheduler's SIGTERM (SLURM, timeout, kill) stops the sweep as Ctrl-C does: the pools
   # write what has finished before the process ends.
