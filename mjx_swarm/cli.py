@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import difflib
 import importlib
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -63,15 +65,10 @@ def scenario_from_args(args: argparse.Namespace) -> config.Scenario:
   return config.make(**values)
 
 
-def tqdm_progress(total: int, desc: str):
-  from tqdm import tqdm
-  bar = tqdm(total=total, desc=desc, unit="trial", dynamic_ncols=True)
-
-  def update(done: int, _n: int):
-    bar.update(done - bar.n)
-    if done >= total:
-      bar.close()
-  return update
+def tqdm_progress(total: int, desc: str, timeout_s: float | None = None, in_flight: bool = True):
+  """A bar of finished trials that also shows those in flight and an ETA (``progress``)."""
+  from mjx_swarm import progress
+  return progress.TrialProgress(total, desc, timeout_s=timeout_s, in_flight=in_flight)
 
 
 def register(sub) -> None:
@@ -82,10 +79,14 @@ def register(sub) -> None:
   add_scenario_options(p)
   p.add_argument("--arenas", type=int, default=None,
                  help="number of trials, run as one batch (default: sized to the device)")
-  p.add_argument("--seed", type=int, default=0, help="seed of the run")
+  p.add_argument("--seed", type=int, default=0,
+                 help="seed of the run; trial i uses the seed derived from (seed, 0, i) "
+                 "(default: %(default)s)")
   p.add_argument("--backend", choices=config.BACKENDS, default="auto",
-                 help="mjx (GPU path), mujoco (CPU engine, fast on a CPU), auto")
-  p.add_argument("--out", type=Path, default=Path("runs/run"), help="output folder")
+                 help="mjx (GPU path), mujoco (CPU engine, fast on a CPU), auto: mjx on an "
+                 "accelerator, else mujoco (default: %(default)s)")
+  p.add_argument("--out", type=Path, default=Path("runs/run"),
+                 help="output folder (default: %(default)s)")
   p.add_argument("--csv", action="store_true", help="write trials.csv instead of parquet")
   p.set_defaults(func=cmd_run)
   # `figures` is the analysis package's command (pandas + matplotlib, no jax), mounted here.
@@ -93,7 +94,10 @@ def register(sub) -> None:
     from analysis import cli as analysis_cli
   except ModuleNotFoundError:
     return
-  f = sub.add_parser("figures", help="rebuild every figure, table and the report from results")
+  f = sub.add_parser("figures", help="rebuild every figure, table and the report from results",
+                     description="Reads one or more results folders (or trials tables) and "
+                     "writes the figures (PNG plus PDF or SVG), the tables and report.md. Needs "
+                     "only pandas and matplotlib: a report can be rebuilt without jax.")
   analysis_cli.add_arguments(f)
   f.set_defaults(func=lambda a: analysis_cli.run(a))
 
@@ -105,13 +109,24 @@ def cmd_run(args) -> int:
   if n < 1:
     raise config.ScenarioError(f"--arenas: must be at least 1, got {n}")
   t0 = time.perf_counter()
-  df, result = api.run_trials([scenario] * n, [0] * n, list(range(n)), args.seed,
-                              backend=args.backend, progress=tqdm_progress(n, "trials"))
+  print(api.scenario_line(scenario, backend=args.backend, n_trials=n), file=sys.stderr)
+  bar = tqdm_progress(n, "trials", scenario.timeout_s)
+  try:
+    df, result = api.run_trials([scenario] * n, [0] * n, list(range(n)), args.seed,
+                                backend=args.backend, progress=bar)
+  except config.ScenarioError:
+    bar.close(clear=True)
+    raise
+  except Exception as e:
+    bar.close(clear=True)
+    engine = "the auto-selected engine" if args.backend == "auto" else f"the {args.backend} engine"
+    raise EngineError(f"{engine} could not run the trials") from e
+  bar.close()
   paths = api.write_results(df, args.out, csv=args.csv, scenario=dataclasses.asdict(scenario),
                             seed=args.seed, n_trials=n, backend=result.backend,
                             wall_s=time.perf_counter() - t0, compile_s=result.compile_s)
   (args.out / "config.json").write_text(json.dumps(dataclasses.asdict(scenario), indent=2))
-  print(api.format_summary(df))
+  print(api.format_summary(df, scenario, backend=result.backend))
   print(f"backend {result.backend}, {n} arenas, compile {result.compile_s:.1f} s, "
         f"wall {time.perf_counter() - t0:.1f} s")
   print("wrote", *paths, args.out / "config.json")
@@ -124,10 +139,85 @@ def _missing(package: str) -> int:
   return 2
 
 
+class EngineError(RuntimeError):
+  """An engine (mjx or mujoco) could not run a batch; main prints it as one line."""
+
+
+class Parser(argparse.ArgumentParser):
+  """argparse without abbreviations (``--n-robot`` is not taken for ``--n-robots``), whose error
+  is one line naming the option, with a close match where there is one, then the short usage of
+  the (sub)command instead of its full usage (which lists every scenario variable)."""
+
+  def __init__(self, *args, **kwargs):
+    kwargs.setdefault("allow_abbrev", False)
+    super().__init__(*args, **kwargs)
+
+  def suggestion(self, message: str) -> str:
+    """'; did you mean X?' for an unknown option or a bad choice in ``message``, else ''."""
+    m = re.search(r"unrecognized arguments?: (\S+)", message)
+    if m and m.group(1).startswith("-"):
+      word, options = m.group(1).split("=", 1)[0], list(self._option_string_actions)
+    else:
+      m = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+      if not m:
+        return ""
+      word = m.group(1)
+      options = [c.strip().strip("'") for c in m.group(2).split(",")]
+    close = difflib.get_close_matches(word, options, n=1, cutoff=0.6)
+    return f"; did you mean {close[0]}?" if close else ""
+
+  def short_usage(self) -> str:
+    usage = self.format_usage().strip()
+    if usage.count("\n") < 2:
+      return usage
+    positionals = [a.metavar or a.dest for a in self._actions
+                   if not a.option_strings and a.help is not argparse.SUPPRESS]
+    return " ".join(["usage:", self.prog, "[options]", *map(str, positionals)])
+
+  def error(self, message: str):
+    self.exit(2, f"{self.prog}: error: {message}{self.suggestion(message)}\n"
+              f"{self.short_usage()}  (`{self.prog} --help` lists every option)\n")
+
+
+def _default_text(default) -> str:
+  if isinstance(default, (list, tuple)):
+    default = ",".join(map(str, default))
+  return str(default).replace("%", "%%")
+
+
+def show_defaults(parser: argparse.ArgumentParser) -> None:
+  """Appends '(default: X)' to the help of each option, in ``parser`` and its subcommands, whose
+  help does not give its default, and gives a subcommand without a description its help line."""
+  for action in parser._actions:
+    if isinstance(action, argparse._SubParsersAction):
+      helps = {a.dest: a.help for a in action._choices_actions}
+      for name, sub in action.choices.items():
+        if sub.description is None and helps.get(name):
+          sub.description = helps[name][0].upper() + helps[name][1:] + "."
+        show_defaults(sub)
+      continue
+    if (not action.option_strings or action.help is argparse.SUPPRESS
+        or action.default in (None, False, argparse.SUPPRESS) or action.default == []
+        or "default" in (action.help or "").lower()):
+      continue
+    note = f"default: {_default_text(action.default)}"
+    action.help = f"{action.help} ({note})" if action.help else note
+
+
+def subcommand_parser(parser: argparse.ArgumentParser, name: str | None):
+  """The parser of subcommand ``name`` (None if there is none)."""
+  for action in parser._actions:
+    if isinstance(action, argparse._SubParsersAction):
+      return action.choices.get(name)
+  return None
+
+
 def build_parser() -> argparse.ArgumentParser:
-  parser = argparse.ArgumentParser(
+  parser = Parser(
       prog="mjx-swarm", description="Occlusion-based cooperative transport by robot swarms, "
       "thousands of arenas at once (MJX / JAX).")
+  parser.add_argument("--traceback", action="store_true",
+                      help="on an error, show the Python traceback instead of one line")
   sub = parser.add_subparsers(dest="command", required=False)
   for name in SUBCOMMAND_MODULES:
     try:
@@ -141,7 +231,13 @@ def build_parser() -> argparse.ArgumentParser:
       stub.set_defaults(func=lambda _args, missing=e.name: _missing(missing))
       continue
     mod.register(sub)
+  show_defaults(parser)
   return parser
+
+
+def _one_line(e: BaseException) -> str:
+  text = " ".join(str(e).split()) or "(no message)"
+  return f"{type(e).__name__}: {text[:300]}{'...' if len(text) > 300 else ''}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -149,12 +245,26 @@ def main(argv: list[str] | None = None) -> int:
   parser = build_parser()
   if not argv:
     argv = ["run"]  # the embedded default: the real 20-robot scenario
-  args = parser.parse_args(argv)
+  args, extra = parser.parse_known_args(argv)
+  if extra:  # report on the subcommand's parser: its options, its usage
+    target = subcommand_parser(parser, args.command) or parser
+    target.error(f"unrecognized argument{'s' if len(extra) > 1 else ''}: {' '.join(extra)}")
+  if args.command is None:
+    parser.print_help()
+    return 2
   try:
     return args.func(args)
   except config.ScenarioError as e:
     print(f"error: {e}", file=sys.stderr)
     return 2
+  except Exception as e:
+    if args.traceback:
+      raise
+    cause = e.__cause__ if isinstance(e, EngineError) and e.__cause__ else None
+    what = f"{e}: {_one_line(cause)}" if cause else _one_line(e)
+    print(f"mjx-swarm {args.command}: error: {what} (mjx-swarm --traceback {args.command} ... "
+          "shows where)", file=sys.stderr)
+    return 1
 
 
 if __name__ == "__main__":
