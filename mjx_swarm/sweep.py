@@ -1150,7 +1150,6 @@ def cmd_sweep(args) -> int:
       sys.stderr.flush()
       os._exit(130)
     return 130
-  print(api.format_summary(res.trials))
   print(per_point_summary(sweep, res.trials))
   print(f"{sweep.name}: {len(res.trials)} trials ({res.ran} run now, {res.reused} resumed) on "
         f"{res.backend}, compile {res.compile_s:.1f} s, wall {res.wall_s:.1f} s")
@@ -1159,13 +1158,39 @@ def cmd_sweep(args) -> int:
   return 0
 
 
+def format_value(v) -> str:
+  """A sweep variable or metric for the terminal: floats to 6 significant digits (0.8544 for
+  0.8544003745317531), lists of points likewise; the trials table keeps every digit."""
+  if isinstance(v, (bool, np.bool_)):
+    return str(bool(v))
+  if isinstance(v, (float, np.floating)):
+    return f"{float(v):.6g}"
+  if isinstance(v, (list, tuple)):
+    return "[" + ", ".join(format_value(x) for x in v) + "]"
+  return str(v)
+
+
+def _mean_sd(x: pd.Series, digits: int) -> str:
+  if not len(x):
+    return "-"
+  sd = f" ± {x.std(ddof=1):.{digits}f}" if len(x) > 1 else ""
+  return f"{x.mean():.{digits}f}{sd}"
+
+
 def per_point_summary(sweep: Sweep, df: pd.DataFrame) -> str:
-  lines = [f"{'point':>5}  {'succ':>9}  {'div':>4}  {'time_s':>8}  varied"]
+  """One line per point (never pooled over points): successes, timeouts, diverged trials, and
+  mean ± sd over its successful trials of time, path efficiency and angular error."""
+  lines = [f"{'point':>5}  {'succ':>9}  {'tout':>4}  {'div':>4}  {'time_s':>13}  "
+           f"{'path_eff':>13}  {'ang_err_deg':>13}  varied",]
   for pid, g in df.groupby("point_id"):
     ok = g[g["status"] == "success"]
-    t = ok["time_s"].mean() if len(ok) else float("nan")
-    lines.append(f"{pid:>5}  {len(ok):>4}/{len(g):<4}  {(g['status'] == 'diverged').sum():>4}  "
-                 f"{t:>8.1f}  {_describe(sweep.points[int(pid)].values)}")
+    values = sweep.points[int(pid)].values
+    varied = ", ".join(f"{k}={format_value(v)}" for k, v in values.items()) or "base"
+    lines.append(f"{pid:>5}  {len(ok):>4}/{len(g):<4}  {(g['status'] == 'timeout').sum():>4}  "
+                 f"{(g['status'] == 'diverged').sum():>4}  {_mean_sd(ok['time_s'], 1):>13}  "
+                 f"{_mean_sd(ok['path_efficiency'], 3):>13}  "
+                 f"{_mean_sd(ok['angular_error_deg'], 1):>13}  {varied}")
+  lines.append("means ± sd over each point's successful trials; diverged trials are excluded")
   return "\n".join(lines)
 
 
@@ -1191,17 +1216,18 @@ def cmd_replay(args) -> int:
   enable_compilation_cache()
   got = replay(sweep, args.point, args.trial, backend=backend)
   p = sweep.point(args.point)
-  print(f"sweep {sweep.name} point {args.point} ({_describe(p.values)}) trial {args.trial} "
+  varied = ", ".join(f"{k}={format_value(v)}" for k, v in p.values.items()) or "base"
+  print(f"sweep {sweep.name} point {args.point} ({varied}) trial {args.trial} "
         f"seed {got['seed']} backend {got['backend']} n_slots {sweep.n_slots}")
   metric_cols = [c for c in got.index if c in METRIC_COLUMNS or c.startswith("share_")]
   for c in metric_cols:
-    print(f"  {c:<24} {got[c]}")
+    print(f"  {c:<24} {format_value(got[c])}")
   if stored is None:
     return 0
   diff = [c for c in metric_cols if not _same(got[c], stored[c])]
   if diff:
-    print("differs from the stored row in: " + ", ".join(
-        f"{c} (stored {stored[c]}, replayed {got[c]})" for c in diff))
+    print("differs from the stored row in: " + ", ".join(  # every digit: the difference may be
+        f"{c} (stored {stored[c]!r}, replayed {got[c]!r})" for c in diff))  # in the 16th
     return 1
   print(f"matches the stored row of {args.results} exactly")
   return 0

@@ -161,3 +161,26 @@ def test_api_run_draws_a_bar_when_asked(tiny, capsys):
   api.run(tiny, n_arenas=1, backend="mujoco", progress=True)
   err = capsys.readouterr().err
   assert "1/1 finished" in err and "in flight" in err
+
+
+def test_sweep_summary_is_one_line_per_point_with_short_numbers():
+  from mjx_swarm import sweep
+  s = sweep.parse({"seed": 0, "trials": 2, "axes": {"controller": ["seed", "chen2015"],
+                                                     "object_size_m": [0.30000000000000004, 0.4]}})
+  n = len(s.points)
+  df = pd.DataFrame(dict(point_id=np.repeat(np.arange(n), 2),
+                         status=["success", "timeout"] * n,
+                         time_s=np.arange(2 * n) * 100.0 + 0.123456789,
+                         path_efficiency=np.full(2 * n, 0.81234567),
+                         angular_error_deg=np.full(2 * n, 12.3456789)))
+  lines = sweep.per_point_summary(s, df).splitlines()
+  rows = [ln for ln in lines[1:] if ln.split()[0].isdigit()]
+  assert len(rows) == n  # one line per point, none pooled
+  for pid, row in enumerate(rows):
+    assert row.split()[:2] == [str(pid), "1/2"]
+    assert f"{200.0 * pid + 0.123456789:.1f}" in row and "0.812" in row and "12.3" in row
+  assert rows[0].endswith("controller=seed, object_size_m=0.3")
+  assert "0.30000000000000004" not in "\n".join(lines) and "0.8123456" not in "\n".join(lines)
+  assert sweep.format_value(0.8544003745317531) == "0.8544"
+  assert sweep.format_value([[0.1, 0.30000000000000004]]) == "[[0.1, 0.3]]"
+  assert sweep.format_value(True) == "True" and sweep.format_value(3) == "3"
