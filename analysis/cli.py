@@ -96,6 +96,8 @@ def main(argv: list[str] | None = None) -> int:
         Exit status.
     """
     parser = argparse.ArgumentParser(
-        prog=PROG, description="Tables, figures and report.md from mjx_swarm results."
+        prog=PROG,
+        description="Tables, figures and report.md from mjx_swarm results.",
+        allow_abbrev=False,  # --n-boo is an error, not --n-boot
     )
     return run(add_arguments(parser).parse_args(argv))

@@ -347,7 +347,7 @@ def table1_boxplots(trials: pd.DataFrame, out: Path, vector: str) -> list[Path]:
     colours = figures._colours(controllers)
     refs = {
         "Chen et al. 2015 (real), mean ± sd": (stats.REAL_TABLE1, figures.REAL_COLOUR, "s"),
-        "dissertation sim, mean ± sd": (stats.SEED_TABLE1, figures.DISS_COLOUR, "D"),
+        f"{figures.DISS_TABLE1_LABEL}, mean ± sd": (stats.SEED_TABLE1, figures.DISS_COLOUR, "D"),
     }
     slots = len(controllers) + len(refs)
     width = 0.8 / slots

@@ -41,6 +41,10 @@ UNIT_SUFFIXES = {
 }
 STATUS_COLOURS = {"success": "tab:green", "timeout": "tab:orange"}
 REAL_COLOUR, DISS_COLOUR = "0.25", "0.65"
+# The dissertation has two different experiments of these objects (its circle: 54.2 s in one,
+# 87.8 s in the other); every label names which one it shows.
+DISS_SHAPES_LABEL = "dissertation shape experiment (§6.2.1, 4 trials per shape)"
+DISS_TABLE1_LABEL = "dissertation Table I sim (§6.1, 15 trials per object)"
 WIDTH_IN = 7.0  # two-column paper width
 STYLE = {
     "font.size": 8,
@@ -167,10 +171,26 @@ def ci_errorbar(ax, x, series: dict) -> None:
 
 
 def _ci_series(rows: pd.DataFrame, metric: str, label: str, colour: str) -> dict:
+    """Mean and 95% CI; no interval where a mean rests on one trial (its bootstrap CI has zero
+    width, which would read as certainty): ``single`` counts those. A success rate's Wilson CI
+    exists at any n >= 1."""
     scale = DISPLAY[metric][2]
     mean = rows[f"{metric}_mean"] * scale
     err = [mean - rows[f"{metric}_ci_low"] * scale, rows[f"{metric}_ci_high"] * scale - mean]
-    return _series(label, mean, np.clip(err, 0, None), colour)  # a CI may miss the mean by 1 ulp
+    err = np.clip(np.asarray(err, float), 0, None)  # a CI may miss the mean by 1 ulp
+    single = np.zeros(len(rows), bool)
+    if metric != "success_rate":
+        single = rows[f"{metric}_n"].to_numpy() == 1
+        err[:, single] = np.nan
+    series = _series(label, mean, err, colour)
+    series["single"] = int(single.sum())
+    return series
+
+
+def _no_interval_note(series: Sequence[dict]) -> str:
+    """'; no interval where n = 1 (k means)' when some of ``series`` drew none, else ''."""
+    k = sum(s.get("single", 0) for s in series)
+    return f"; no interval where n = 1 ({k} mean{'s' if k > 1 else ''})" if k else ""
 
 
 def _sd_series(frame: pd.DataFrame, prefix: str, metric: str, label: str, colour: str) -> dict:
@@ -221,14 +241,22 @@ def shape_bars(table: pd.DataFrame, trials: pd.DataFrame, out: Path, vector: str
     }
     diss = table.drop_duplicates("object_shape").set_index("object_shape").reindex(shapes)
     fig, axes = _figure(3, 1, 6.0, sharex=True)
+    drawn: list[dict] = []
     for ax, metric in zip(axes, stats.SHAPE_METRICS, strict=True):
         series = [
             _ci_series(rows, metric, f"{c} (mean, 95% CI)", colours[c]) for c, rows in ours.items()
         ]
+        drawn += series
         if diss[f"diss_{metric}_mean"].notna().any():
+            # One chart, one kind of interval: the dissertation gives an sd, not a CI, so its
+            # bars carry none (its sd is in the report's table).
+            mean = diss[f"diss_{metric}_mean"] * DISPLAY[metric][2]
             series.append(
-                _sd_series(
-                    diss, f"diss_{metric}", metric, "dissertation sim (mean, 1 sd)", DISS_COLOUR
+                _series(
+                    DISS_SHAPES_LABEL + " (mean, no interval)",
+                    mean,
+                    np.full((2, len(mean)), np.nan),
+                    DISS_COLOUR,
                 )
             )
         positions = _grouped_bars(ax, shapes, series)
@@ -236,7 +264,8 @@ def shape_bars(table: pd.DataFrame, trials: pd.DataFrame, out: Path, vector: str
         if ax is not axes[0]:
             continue
         for x, s, rows in zip(positions, series, ours.values(), strict=False):
-            tops = s["mean"] + s["err"][1]
+            # On top of the bar and its CI; at 0 where there is no bar (no success: "0%").
+            tops = np.nan_to_num(s["mean"]) + np.nan_to_num(s["err"][1])
             for xi, top, rate in zip(x, tops, rows["success_rate_mean"], strict=True):
                 if not math.isnan(rate):
                     ax.annotate(
@@ -249,7 +278,12 @@ def shape_bars(table: pd.DataFrame, trials: pd.DataFrame, out: Path, vector: str
                         rotation=90,
                     )
         ax.margins(y=0.25)
-    _finish(fig, trials, "successful trials; labels on the time bars: success rate")
+    _finish(
+        fig,
+        trials,
+        "successful trials, error bars 95% CIs; labels on the time bars: success rate"
+        + _no_interval_note(drawn),
+    )
     return _save(fig, out, "shape_bars", vector)
 
 
@@ -286,6 +320,7 @@ def sweep_curves(
     lines = list(curves.groupby(keys, sort=False, dropna=False))
     span = np.ptp(curves[axis].to_numpy(dtype=float)) or 1.0
     fig, panels = _figure(2, 2, 5.0, sharex=True)
+    drawn: list[dict] = []
     for i, (key, line) in enumerate(lines):
         named = dict(zip(keys, key, strict=True))
         label = ", ".join(
@@ -297,12 +332,17 @@ def sweep_curves(
         line = line.sort_values(axis)
         x = line[axis] + (i - (len(lines) - 1) / 2) * 0.01 * span
         for ax, metric in zip(panels, stats.TABLE1_METRICS, strict=True):
-            ci_errorbar(ax, x, _ci_series(line, metric, label or "all trials", f"C{i % 10}"))
+            drawn.append(_ci_series(line, metric, label or "all trials", f"C{i % 10}"))
+            ci_errorbar(ax, x, drawn[-1])
     for ax, metric in zip(panels, stats.TABLE1_METRICS, strict=True):
         ax.set_ylabel(metric_label(metric))
     for ax in panels[2:]:
         ax.set_xlabel(axis_label(axis))
-    _finish(fig, trials, "mean and 95% CI over successful trials (success rate: Wilson)")
+    _finish(
+        fig,
+        trials,
+        "mean and 95% CI over successful trials (success rate: Wilson)" + _no_interval_note(drawn),
+    )
     return _save(fig, out, f"sweep_{axis}", vector)
 
 
@@ -371,10 +411,12 @@ def table1_figure(
         reference = rows.drop_duplicates("shape")
         parts += [
             (reference, "real", "Chen et al. 2015 (real)", REAL_COLOUR),
-            (reference, "seed_sim", "dissertation sim", DISS_COLOUR),
+            (reference, "seed_sim", DISS_TABLE1_LABEL, DISS_COLOUR),
         ]
         series = [
-            _sd_series(frame.set_index("shape").reindex(shapes), prefix, metric, label, c)
+            _sd_series(
+                frame.set_index("shape").reindex(shapes), prefix, metric, f"{label} (mean, 1 sd)", c
+            )
             for frame, prefix, label, c in parts
         ]
         _grouped_bars(ax, shapes, series)

@@ -10,6 +10,10 @@ import pandas as pd
 from analysis import beyond, fidelity, figures, io, stats
 
 UNKNOWN = "unknown"
+# Column names of the dissertation's two experiments: their circle times differ (54.2 s in the
+# shape experiment, 87.8 s in its Table I re-simulation), so each column says which it is.
+DISS_SHAPES = "dissertation shape experiment (§6.2.1)"
+DISS_TABLE1 = "dissertation Table I sim (§6.1)"
 MAX_POINT_ROWS = 200
 
 
@@ -91,7 +95,7 @@ def _shape_markdown(table: pd.DataFrame) -> str:
         cells |= _stat_cells(table, metric, scale, label, full=True)
         if table[f"diss_{metric}_mean"].notna().any():
             cells |= _stat_cells(
-                table, f"diss_{metric}", scale, f"dissertation {label}", full=False
+                table, f"diss_{metric}", scale, f"{DISS_SHAPES} {label}", full=False
             )
     return markdown_table(pd.DataFrame(cells))
 
@@ -107,7 +111,7 @@ def _comparison_markdown(comparison: pd.DataFrame) -> str:
     cells["ours n"] = comparison["sim_n"]
     cells |= _stat_cells(comparison, "real", scale, "Chen et al. real", full=False)
     cells["within 1 sd"] = comparison["within_1sd"].map({True: "yes", False: "no"})
-    cells |= _stat_cells(comparison, "seed_sim", scale, "dissertation sim", full=False)
+    cells |= _stat_cells(comparison, "seed_sim", scale, DISS_TABLE1, full=False)
     return markdown_table(pd.DataFrame(cells))
 
 
@@ -359,7 +363,8 @@ def write_report(
         "",
         _shape_markdown(by_shape),
         "Table: [shape_table.csv](shape_table.csv) (path efficiency as a ratio there). "
-        "Dissertation columns: its 6-shape experiment (4 trials per shape).",
+        f"{DISS_SHAPES} columns: the dissertation's 6-shape experiment (4 trials per shape, "
+        "section 6.2.1), not its Table I re-simulation (section 6.1, in the Table I comparison).",
         "",
     ]
 
@@ -385,7 +390,9 @@ def write_report(
             "within 1 sd: |ours − real| ≤ real sd. For success rate the real value is successes / "
             "trials of Chen et al.'s Table I and its sd the binomial sd √(p(1−p)/n), which is 0 "
             "for 15/15. Table: [comparison.csv](comparison.csv) (one row per controller, shape "
-            "and metric); with CIs and the dissertation's values: "
+            f"and metric). {DISS_TABLE1}: the dissertation's re-simulation of Table I (15 trials "
+            "per object, section 6.1), not its shape experiment. With CIs and the dissertation's "
+            "values: "
             "[comparison_detail.csv](comparison_detail.csv).",
             "",
             "**Angular error.** The comparison uses `angular_error_deg`, the sum of |Δθ| of the "
