@@ -26,7 +26,7 @@ CONTROLLERS = ("seed", "chen2015")
 # The real arena layout is not in the sources: the default is chosen, and sweeps/arena.toml
 # measures its effect.
 ARENA_SOURCE = "[assumed] layout: not in [chen15]; README Arena, sweeps/arena.toml"
-BACKENDS = ("auto", "mjx", "mujoco")
+BACKENDS = ("auto", "mjx-warp", "mjx", "mujoco")
 FAULT_KINDS = ("stop", "sensing")
 MAX_OBSTACLES = 8
 MAX_WAYPOINTS = 16

@@ -25,7 +25,7 @@ compiled or any result is touched, so a bad file fails at once with a ``SweepErr
 How the work is batched:
 - Numeric variables are traced: model leaves that differ between points (masses, sizes,
   friction...) are stacked per arena and vmapped through an in_axes tree
-  (``rollout.batched_mjx_model``); controller numbers are a vmapped ``params.Params``. Varying
+  (``engines.mjx.model_stacks``); controller numbers are a vmapped ``params.Params``. Varying
   them does not recompile.
 - Robot count: every arena of the sweep has ``n_slots`` = the largest ``n_robots`` of the sweep;
   unused slots are parked below the floor and masked out of sensing and metrics, so a count sweep
@@ -43,11 +43,11 @@ How the work is batched:
   against free device memory (``memory_stats()`` on an accelerator; a modest cap on a CPU).
   ``--chunk N`` sets the slot count by hand.
 - Refill: a group runs as one pool of that many arena slots (``rollout.run(pool=...)``). Every
-  ``POOL_CHUNK_STEPS`` (mjx) or ``rollout.REFILL_EVERY`` (mujoco) control steps, a slot whose
-  trial has ended takes the next waiting trial, so the device steps live trials: trial lengths
-  range from seconds to the timeout, and a batch that waited for its longest trial would
-  mostly step finished arenas. The recorded trials run in the pool's first slots; on mjx the
-  program has one shape per group.
+  ``POOL_CHUNK_STEPS`` (MJX engines) or ``engines.mujoco.REFILL_EVERY`` (mujoco) control steps,
+  a slot whose trial has ended takes the next waiting trial, so the device steps live trials:
+  trial lengths range from seconds to the timeout, and a batch that waited for its longest
+  trial would mostly step finished arenas. The recorded trials run in the pool's first slots;
+  on mjx the program has one shape per group.
   The JAX persistent compilation cache is switched on (``MJX_SWARM_JAX_CACHE``, default
   ``~/.cache/mjx_swarm/jax``) so that later chunks and later runs reuse the compiled program.
 - Trajectories: the first ``trajectory_trials`` trials of each point are recorded, in the
@@ -86,10 +86,10 @@ on the mujoco backend, and on mjx on a CPU, where the replay pads its batch to t
 ``replay``). ``--results DIR`` compares with the stored row.
 
 Multi-device and multi-host: on the mjx backend the arena axis is sharded over every visible
-device (``jax.sharding.NamedSharding`` over a 1-D ``Mesh`` in ``rollout._run_mjx``); a pool has
-a multiple of the device count of slots, and spare slots run copies, which are dropped. Results
-equal those of a single device (tested on 4 forced host devices). On several hosts, call
-``jax.distributed.initialize()`` first (for example with
+device (``jax.sharding.NamedSharding`` over a 1-D ``Mesh`` in ``engines.mjx.run``; the mjx-warp
+engine runs on one device); a pool has a multiple of the device count of slots, and spare slots
+run copies, which are dropped. Results equal those of a single device (tested on 4 forced host
+devices). On several hosts, call ``jax.distributed.initialize()`` first (for example with
 ``python -c "import jax; jax.distributed.initialize(); from mjx_swarm import cli; cli.main()" sweep
 FILE``, or the coordinator address, process count and id given as ``JAX_COORDINATOR_ADDRESS``
 etc. where JAX detects them), then run the same command on every host: every host prepares the
@@ -132,7 +132,7 @@ FLUSH_S = 10.0  # a pool writes its finished trials to parts/ at least this ofte
 STOP_WAIT_S = 120.0  # on an interrupt, how long each running chunk may take to write and stop
 MEMORY_FRACTION = 0.5  # share of free device memory a chunk may plan to use
 MJX_WORK_FACTOR = 6  # solver and collision temporaries, in multiples of one arena's mjx.Data
-MAX_ARENAS_PER_DEVICE = {"mjx": 8192, "mujoco": 256}
+MAX_ARENAS_PER_DEVICE = {"mjx": 8192, "mjx-warp": 32768, "mujoco": 256}
 TRAJECTORY_COLUMNS = ("point_id", "trial", "t_s", "x_m", "y_m", "theta_rad")
 PARTS = "parts"
 STATE = "sweep.json"
@@ -401,12 +401,15 @@ def arena_bytes(model, backend: str) -> int:
   """Estimated memory [bytes] one arena of this model needs while it runs."""
   if backend == "mjx":
     return MJX_WORK_FACTOR * _mjx_data_bytes(model)
+  if backend == "mjx-warp":
+    from mjx_swarm.engines import warp
+    return MJX_WORK_FACTOR * warp.data_bytes(model)
   return int(model.narena + model.nbuffer)
 
 
 def free_bytes(backend: str) -> int:
   """Memory [bytes] a chunk may plan on: free memory of the first device, or a CPU cap."""
-  if backend == "mjx":
+  if backend in ("mjx", "mjx-warp"):
     try:
       stats = jax.local_devices()[0].memory_stats()
     except Exception:  # noqa: BLE001  some backends do not report memory
@@ -424,6 +427,7 @@ def free_bytes(backend: str) -> int:
 
 
 def n_devices(backend: str) -> int:
+  """Devices a pool of this engine spreads its slots over (the mjx-warp engine uses one)."""
   return len(jax.devices()) if backend == "mjx" else 1
 
 

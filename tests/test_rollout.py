@@ -54,7 +54,8 @@ def test_mjx_vmap_over_arenas_equals_a_loop():
     np.testing.assert_array_equal(beh[i], b1[0])
 
 
-def test_mjx_pool_refill_equals_every_trial_in_its_own_slot():
+@pytest.mark.parametrize("backend", ["mjx", "mjx-warp"])
+def test_mjx_pool_refill_equals_every_trial_in_its_own_slot(backend):
   """Two slots run five trials of different lengths from two models: each slot takes the next
   trial when its trial ends. Every trial gets exactly the metrics it gets in a batch where it
   has a slot of its own, and is reported finished once; the first two trials, recorded, have
@@ -66,10 +67,10 @@ def test_mjx_pool_refill_equals_every_trial_in_its_own_slot():
   scen = [config.make(**base, timeout_s=t, object_density_kg_m2=d) for t, d in cases]
   prep = rollout.prepare(scen, [21, 22, 23, 24, 25], n_slots=2)
   seen = []
-  pooled = rollout.run(prep, backend="mjx", pool=2, chunk_steps=4, record_every=2,
+  pooled = rollout.run(prep, backend=backend, pool=2, chunk_steps=4, record_every=2,
                        record_arenas=2,
                        on_finished=lambda ids, t: seen.append((ids.copy(), dict(t))))
-  alone = rollout.run(prep, backend="mjx", chunk_steps=4, record_every=2)
+  alone = rollout.run(prep, backend=backend, chunk_steps=4, record_every=2)
   pd.testing.assert_frame_equal(pd.DataFrame(pooled.table), pd.DataFrame(alone.table))
   np.testing.assert_allclose(pooled.table["time_s"], [t for t, _ in cases])
   assert len(seen) >= 3  # the trials ended at different chunks: slots were refilled
@@ -115,7 +116,7 @@ MJX_TINY = dict(n_robots=2, arena_width_m=1.6, arena_height_m=1.2, goal_distance
                 init_y_max_m=0.5, control_dt_s=0.1, dt_s=0.02)
 
 
-@pytest.mark.parametrize("backend", ["mujoco", "mjx"])
+@pytest.mark.parametrize("backend", ["mujoco", "mjx", "mjx-warp"])
 def test_pool_checkpoint_continues_exactly(tiny, backend):
   """Interrupted with two trials in flight, a pool hands out their checkpoints; a new pool that
   restores them (integration state and carry) ends them exactly as the uninterrupted pool

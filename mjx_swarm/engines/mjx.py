@@ -1,0 +1,407 @@
+"""MJX engines: the whole control step (controller + ``substeps`` of ``mjx.step``) jitted, vmapped
+over arena slots and scanned over time in chunks; between chunks, slots whose trial has ended take
+the waiting trials. One pool loop serves both of MJX's implementations:
+
+- ``mjx`` (``JaxImpl``): MJX's JAX backend. Every candidate contact is solved each step, with
+  dense algebra in nv; the arena axis shards over every visible device.
+- ``mjx-warp`` (``engines.warp.WarpImpl``): MuJoCo Warp behind the same API, one Warp call over
+  all worlds per step, solving only the contacts that touch.
+
+An implementation says how models go to the device, how a batch's physics state is made and
+merged, and how its step reports lost contacts; the loop, the refills, the checkpoints and the
+recording are written once, here.
+
+Every trial computes exactly what it would alone, in any slot: a slot's trial depends only on its
+own model leaves, params, start state and key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from mjx_swarm import controller
+from mjx_swarm import params as params_lib
+from mjx_swarm.engines import batch, pool, step
+
+
+def _is_none(a):
+  return a is None
+
+
+class JaxImpl:
+  """MJX's JAX backend."""
+
+  name = "mjx"
+  shards = True  # the arena axis may be sharded over several devices
+
+  def put_model(self, m: mujoco.MjModel):
+    from mujoco import mjx
+    return mjx.put_model(m)
+
+  def make_data(self, static: params_lib.Static, models, model, model_axes, qpos):
+    """Fresh physics states of a batch of arenas at ``qpos`` (n, nq)."""
+    from mujoco import mjx
+    return jax.vmap(lambda m, q: mjx.make_data(m).replace(qpos=q), in_axes=(model_axes, 0))(
+        model, qpos)
+
+  def lost_contacts(self, static: params_lib.Static, data) -> jax.Array:
+    """One arena (inside the vmap): whether its last step may have dropped a contact. Every
+    one of the budget's contacts touching: more may have touched and been dropped."""
+    dist = data._impl.contact.dist
+    return (dist.shape[0] >= static.contact_budget) & jnp.all(dist < 0)
+
+  def after_step(self, data):
+    return data
+
+  def check_devices(self, devices) -> list:
+    return list(devices)
+
+
+def merge_data(mask: jax.Array, new, old):
+  """Physics states: ``new`` in the arenas where ``mask`` (n,), ``old`` elsewhere.
+
+  ``Data.where`` per arena: on Warp, contact and constraint buffers are shared by all worlds and
+  must not be selected leaf by leaf (MJX raises), so the merge goes through MJX's own method."""
+  return jax.vmap(lambda m, n, o: o.where(m, n))(mask, new, old)
+
+
+def model_stacks(impl, models: list[mujoco.MjModel]):
+  """The device models of distinct scenarios: leaves they share once, the others stacked.
+
+  Returns:
+    (stacks, axes): a model whose leaves with axis 0 in ``axes`` are stacked over the models
+    (leading axis: model), and the in_axes tree (None: a shared leaf).
+  """
+  mx = [impl.put_model(m) for m in models]
+  mx = [_same_hfield_bounds(mx[0], x, m) for x, m in zip(mx, models, strict=True)]
+  leaves0, treedef = jax.tree_util.tree_flatten(mx[0])
+  others = [jax.tree_util.tree_flatten(x) for x in mx[1:]]
+  for _, td in others:
+    if td != treedef:
+      raise ValueError("models of one batch differ in structure; split the batch by shape")
+  leaves, axes = [], []
+  for i, leaf in enumerate(leaves0):
+    vals = [leaf] + [o[0][i] for o in others]
+    same = all(v.shape == leaf.shape and np.array_equal(np.asarray(v), np.asarray(leaf))
+               for v in vals[1:])
+    leaves.append(leaf if same else jnp.stack(vals))
+    axes.append(None if same else 0)
+  return (jax.tree_util.tree_unflatten(treedef, leaves),
+          jax.tree_util.tree_unflatten(treedef, axes))
+
+
+def _same_hfield_bounds(first, mx, m: mujoco.MjModel):
+  """MJX's JAX model keeps ``geom_rbound_hfield`` (a copy of ``geom_rbound``) as a static numpy
+  field, read only to size height-field collisions, so two arenas whose objects differ in size
+  would differ in structure. Our arenas have no height field: the field is never read, and each
+  model takes the first's."""
+  impl = getattr(mx, "_impl", None)
+  if m.nhfield or not hasattr(impl, "geom_rbound_hfield"):
+    return mx
+  return mx.replace(_impl=impl.replace(geom_rbound_hfield=first._impl.geom_rbound_hfield))
+
+
+def gather_model(stacks, axes, index):
+  """The batched model of arenas using models ``index`` (ints) of ``model_stacks``."""
+  return jax.tree_util.tree_map(lambda a, x: x if a is None else x[index], axes, stacks,
+                                is_leaf=_is_none)
+
+
+def unroll_default() -> bool:
+  """The stock solver loops: unrolled, a 20-robot step ran 1.2x faster at 64 arenas on an H200
+  but took 381 s to compile instead of 27 (BENCHMARKS.md), so unrolling is opt-in."""
+  return False
+
+
+def _unrolled_solver(impl, unroll: bool | None):
+  from mjx_swarm import unrolled
+  unroll = unroll_default() if unroll is None else unroll
+  return unrolled.solver(unroll and impl.name == "mjx")
+
+
+def make_chunk(impl, static: params_lib.Static, model_axes, n_steps: int, record_every: int,
+               mesh=None, unroll: bool | None = None, record_slots: int | None = None):
+  """A jitted function advancing every arena by ``n_steps`` control steps.
+
+  With a ``mesh`` (a 1-D ``jax.sharding.Mesh`` with axis "arena"), the arena axis of the params,
+  the state, the per-arena model leaves (in_axes 0) and the recorded frames is sharded over the
+  mesh's devices, and the shared model leaves are replicated. Arenas never talk to each other,
+  so the partitioned program needs no communication.
+
+  ``record_slots`` (default all) records frames of the first that many arenas only; their
+  frames are then replicated over a mesh's devices.
+
+  ``unroll`` (JAX backend; default off: ``unroll_default``) traces ``mjx.step`` with the solver's
+  loops unrolled (``mjx_swarm.unrolled``): the same function, fewer launches per physics step, a
+  much longer compile.
+  """
+  from mujoco import mjx
+
+  def arena_step(model, p, state):
+    data, carry = state
+    u, carry = step.control_step(p, static, carry, data.qpos, data.qvel)
+    if static.faults:  # stopped robots are held after every substep
+      mask, pose = controller.stopped(p, carry.cs), carry.cs.fail_pose
+
+      def substep(_, d):
+        d = mjx.step(model, d)
+        qpos, qvel = step.hold_stopped(mask, pose, d.qpos, d.qvel)
+        return d.replace(qpos=qpos, qvel=qvel)
+    else:
+      substep = lambda _, d: mjx.step(model, d)
+    stepped = jax.lax.fori_loop(0, static.substeps, substep, data.replace(ctrl=u))
+    full = impl.lost_contacts(static, stepped) & ~carry.m.done
+    data = impl.after_step(stepped).where(carry.m.done, data)  # finished arenas stay frozen
+    carry = dataclasses.replace(carry, overflow=carry.overflow + full.astype(jnp.int32))
+    return data, carry
+
+  batched = jax.vmap(arena_step, in_axes=(model_axes, 0, 0))
+  frame = jax.vmap(lambda c, q: step.record_frame(static, c, q))
+
+  def chunk(model, p, state):
+    def body(state, k):
+      out = None
+      if record_every:
+        out = frame(state[1], state[0].qpos)
+        if record_slots is not None:
+          out = jax.tree_util.tree_map(lambda x: x[:record_slots], out)
+      return batched(model, p, state), out
+    with _unrolled_solver(impl, unroll):
+      return jax.lax.scan(body, state, jnp.arange(n_steps))
+
+  if mesh is None:
+    return jax.jit(chunk, donate_argnums=(2,))
+  sh = _Shardings(mesh, model_axes)
+  frames = None
+  if record_every:
+    frames = sh.shared if record_slots is not None else sh.spec(None, "arena")
+  return jax.jit(chunk, donate_argnums=(2,), in_shardings=(sh.model, sh.arena, sh.arena),
+                 out_shardings=(sh.arena, frames))
+
+
+def make_refill(impl, static: params_lib.Static, models, model_axes, mesh=None):
+  """Jitted (start, refill) functions of a slot pool.
+
+  ``start(model, p, trials, src)`` builds every slot's initial (data, carry) for trial ``src[i]``
+  of the ``trials`` arrays (params, qpos0, raw keys, model index). ``refill(model, p, state,
+  trials, stacks, src, mask)`` gives each slot of ``mask`` trial ``src[i]``: its model leaves
+  (from ``stacks``), params, and an initial state built by the same function. The other slots
+  are left as they are.
+  """
+
+  def start(model, p, trials, src):
+    qpos = trials["qpos0"][src]
+    data = impl.make_data(static, models, model, model_axes, qpos)
+    carry = jax.vmap(lambda k, q, pp: step.one_carry(static, k, q, pp))(
+        trials["keys"][src], qpos, p)
+    return data, carry
+
+  def refill(model, p, state, trials, stacks, src, mask):
+    def pick(new, old):
+      return step.select(mask, new, old)
+    fresh_model = gather_model(stacks, model_axes, trials["model"][src])
+    model = jax.tree_util.tree_map(lambda a, new, old: old if a is None else pick(new, old),
+                                   model_axes, fresh_model, model, is_leaf=_is_none)
+    p = jax.tree_util.tree_map(lambda t, old: pick(t[src], old), trials["params"], p)
+    data, carry = start(model, p, trials, src)
+    state = (merge_data(mask, data, state[0]),
+             jax.tree_util.tree_map(pick, carry, state[1]))
+    return model, p, state
+
+  if mesh is None:
+    return jax.jit(start), jax.jit(refill, donate_argnums=(1, 2))
+  sh = _Shardings(mesh, model_axes)
+  return (jax.jit(start, in_shardings=(sh.model, sh.arena, sh.shared, sh.arena),
+                  out_shardings=sh.arena),
+          jax.jit(refill, donate_argnums=(1, 2),
+                  in_shardings=(sh.model, sh.arena, sh.arena, sh.shared, sh.shared, sh.arena,
+                                sh.arena),
+                  out_shardings=(sh.model, sh.arena, sh.arena)))
+
+
+class _Shardings:
+  """The one sharding layout of the pool: the arena axis split over a 1-D mesh's devices, shared
+  model leaves and the waiting trials' arrays replicated."""
+
+  def __init__(self, mesh, model_axes=None):
+    from jax.sharding import NamedSharding, PartitionSpec
+    self.mesh, self._named, self._spec = mesh, NamedSharding, PartitionSpec
+    self.arena = self.spec("arena")
+    self.shared = self.spec()
+    self.model = None if model_axes is None else jax.tree_util.tree_map(
+        lambda a: self.shared if a is None else self.arena, model_axes, is_leaf=_is_none)
+
+  def spec(self, *axes):
+    return self._named(self.mesh, self._spec(*axes))
+
+
+class _Placement:
+  """Host arrays onto the pool's devices, and device arrays back to the host.
+
+  Inputs are built with ``jax.make_array_from_callback`` from host data and outputs gathered with
+  ``process_allgather``, so the same code runs after ``jax.distributed.initialize()`` on several
+  hosts (each host prepares the same batch). On one device, plain transfers."""
+
+  def __init__(self, devices, model_axes):
+    self.mesh = None
+    self.sh = None
+    if len(devices) > 1:
+      from jax.sharding import Mesh
+      self.mesh = Mesh(np.asarray(devices), ("arena",))
+      self.sh = _Shardings(self.mesh, model_axes)
+
+  @property
+  def arena(self):
+    return None if self.sh is None else self.sh.arena
+
+  @property
+  def shared(self):
+    return None if self.sh is None else self.sh.shared
+
+  @property
+  def model(self):
+    return None if self.sh is None else self.sh.model
+
+  def put(self, tree, sharding):
+    if self.mesh is None:
+      return jax.tree_util.tree_map(jnp.asarray, tree)
+
+    def one(x, s):
+      if not hasattr(x, "shape"):
+        return x
+      h = np.asarray(x)
+      return jax.make_array_from_callback(h.shape, s, lambda i: h[i])
+    if isinstance(sharding, self.sh._named):
+      return jax.tree_util.tree_map(lambda x: one(x, sharding), tree)
+    return jax.tree_util.tree_map(one, tree, sharding)
+
+  def host(self, x):
+    if x is None or getattr(x, "is_fully_addressable", True):
+      return None if x is None else np.asarray(x)
+    from jax.experimental import multihost_utils
+    return np.asarray(multihost_utils.process_allgather(x, tiled=True))
+
+
+def setup(impl, prep: batch.Prepared):
+  """One-device inputs of a prepared batch, built as ``run`` builds a pool's first state.
+
+  Returns:
+    (batched model, its in_axes tree, device params, initial (data, carry) state).
+  """
+  stacks, axes = model_stacks(impl, prep.models)
+  model = gather_model(stacks, axes, jnp.asarray(prep.model_index))
+  p = params_lib.to_device(prep.params)
+  trials = dict(params=p, qpos0=jnp.asarray(prep.qpos0, jnp.float32),
+                keys=jnp.asarray(prep.keys), model=jnp.asarray(prep.model_index, jnp.int32))
+  start, _ = make_refill(impl, prep.static, prep.models, axes)
+  return model, axes, p, start(model, p, trials, jnp.arange(len(prep.model_index)))
+
+
+def run(impl, prep: batch.Prepared, *, record_every, chunk_steps, progress, pool_size=None,
+        on_finished=None, record_arenas=None, resume=None, on_interrupt=None) -> batch.Result:
+  """``pool_size`` arena slots (default: every trial at once) stepped in chunks of
+  ``chunk_steps`` control steps; between chunks, the slots whose trial has finished take the
+  waiting trials (``make_refill``). With several devices (and an implementation that shards),
+  the slot axis is sharded over all of them.
+
+  ``resume``/``on_interrupt`` continue trials from, and write, checkpoints of their integration
+  state and carry, as the C engine's pool does.
+
+  The slot count is a multiple of the device count; spare slots run copies of the first
+  trials, whose results are dropped. Every trial computes exactly what it would on one device,
+  in any slot.
+  """
+  static = prep.static
+  t0 = time.perf_counter()
+  n = len(prep.model_index)
+  devices = impl.check_devices(jax.devices())
+  size = n if pool_size is None else max(1, int(pool_size))
+  n_rec = 0 if not record_every else (n if record_arenas is None else int(record_arenas))
+  if n_rec > min(size, n):
+    raise ValueError(f"record_arenas: {n_rec} recorded trials need a slot each from the start; "
+                     f"allowed: at most min(pool, trials) = {min(size, n)}")
+  size = -(-size // len(devices)) * len(devices)
+  src = (np.arange(size) % n).astype(np.int32)
+  stacks, axes = model_stacks(impl, prep.models)
+  at = _Placement(devices, axes)
+  put, host = at.put, at.host
+  model = put(gather_model(stacks, axes, np.asarray(prep.model_index)[src]), at.model)
+  p = put(jax.tree_util.tree_map(lambda x: np.asarray(x)[src], prep.params), at.arena)
+  trials = put(dict(params=prep.params, qpos0=np.asarray(prep.qpos0, np.float32),
+                    keys=prep.keys, model=np.asarray(prep.model_index, np.int32)), at.shared)
+  stacks = put(stacks, at.shared)
+  start, refill = make_refill(impl, static, prep.models, axes, at.mesh)
+  chunk = make_chunk(impl, static, axes, chunk_steps, record_every if n_rec else 0, at.mesh,
+                     record_slots=n_rec if n_rec else None)
+  tc = time.perf_counter()
+  state = start(model, p, trials, put(src, at.arena))
+  compiled = chunk.lower(model, p, state).compile()
+  refill_c = refill.lower(model, p, state, trials, stacks, put(src, at.arena),
+                          put(np.zeros(size, bool), at.arena)).compile()
+  compile_s = time.perf_counter() - tc
+
+  slots = pool.Slots(prep, size, n_rec, on_finished)
+  frames = []
+  frame_now = jax.jit(lambda st: jax.vmap(lambda c, q: step.record_frame(static, c, q))(
+      jax.tree_util.tree_map(lambda x: x[:n_rec], st[1]), st[0].qpos[:n_rec]))
+  if resume is not None and len(resume["ids"]):  # continue trials from their checkpoints
+    ids = np.asarray(resume["ids"])
+    if ids.max() >= size:
+      raise ValueError("resume: the trials to continue must start in the first slots")
+    data, carry = state
+
+    def put_rows(x, v):
+      h = np.array(host(x))
+      h[ids] = np.asarray(v, h.dtype)
+      return put(h, at.arena)
+    data = data.replace(**{f: put_rows(getattr(data, f), v)
+                           for f, v in resume["saved"]["physics"].items()})
+    state = (data, jax.tree_util.tree_map(put_rows, carry, resume["saved"]["carry"]))
+
+  def collect(state) -> np.ndarray:
+    return slots.collect(
+        host(state[1].m.done),
+        lambda idx: batch.take(jax.tree_util.tree_map(host, (state[1].m, state[1].overflow)),
+                               idx),
+        lambda: jax.tree_util.tree_map(host, frame_now(state)))
+
+  with pool.SafePoints() as safe:
+    try:
+      while True:
+        safe.check()
+        state, out = compiled(model, p, state)
+        if n_rec:
+          out = jax.tree_util.tree_map(host, out)
+          for k in range(0, chunk_steps, record_every):
+            frames.append(slots.frame({key: v[k] for key, v in out.items()}))
+        new = slots.assign(collect(state))
+        if new.size:
+          src = np.zeros(size, np.int32)
+          src[new] = slots.trial[new]
+          mask = np.zeros(size, bool)
+          mask[new] = True
+          model, p, state = refill_c(model, p, state, trials, stacks, put(src, at.arena),
+                                     put(mask, at.arena))
+        if progress:
+          progress(slots.finished, n)
+        if slots.all_done:
+          break
+    except KeyboardInterrupt:
+      # Between chunks (signals wait for it): report what has ended, checkpoint the rest.
+      collect(state)
+      live = slots.live
+      if on_interrupt is not None and live.size:
+        data, carry = state
+        on_interrupt(slots.trial[live], dict(
+            physics={f: host(getattr(data, f))[live] for f in pool.STATE_FIELDS},
+            carry=jax.tree_util.tree_map(lambda x: host(x)[live], carry)))
+      raise
+  if frames:
+    frames.append(dict(slots.final))  # every recorded trial's end
+  return slots.result(frames, compile_s, t0, impl.name)

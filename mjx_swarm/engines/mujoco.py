@@ -1,0 +1,243 @@
+"""The C engine: MuJoCo steps the arenas on a thread pool (``mujoco.batch``) and the JAX
+controller runs vmapped on the host between control steps. The fast path on a CPU.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from mjx_swarm import controller
+from mjx_swarm import params as params_lib
+from mjx_swarm.engines import batch, pool, step
+from mjx_swarm.engines.step import control_step, hold_stopped, record_frame
+
+NAME = "mujoco"
+
+
+class MujocoStepper:
+  """Steps a prepared batch on the CPU engine, one control step at a time.
+
+  ``run`` uses it to go to the end; the live UI uses it to advance a few steps per frame.
+
+  The JAX controller runs on the batch padded to a multiple of ``LANES`` arenas (copies of the
+  first): XLA's CPU kernels evaluate transcendental functions in SIMD lanes and the leftover
+  elements by another code path, whose last-bit differences would make a trial depend on the
+  size of its batch. Padded, every arena takes the SIMD path, so a replayed trial is identical.
+  """
+
+  LANES = 16
+
+  def __init__(self, prep: batch.Prepared):
+    self.prep, self.static = prep, prep.static
+    self.t0 = time.perf_counter()
+    n = len(prep.model_index)
+    self.batch = mujoco.batch.Batch(prep.models[0], nsim=n,
+                                    nthread=min(n, os.cpu_count() or 1))
+    if len(prep.models) > 1:
+      self.batch.set_models([prep.models[i] for i in prep.model_index])
+    self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
+    self.ctrl = self.batch.bind("ctrl")
+    self.qpos[:] = prep.qpos0
+    self.qvel[:] = 0.0
+    self.n = n
+    self._pad = np.concatenate([np.arange(n), np.zeros((-n) % self.LANES, int)])
+    padded = dataclasses.replace(
+        prep, params=jax.tree_util.tree_map(lambda x: np.asarray(x)[self._pad], prep.params),
+        keys=prep.keys[self._pad], qpos0=prep.qpos0[self._pad])
+    self.params = params_lib.to_device(padded.params)
+    # What refill needs of each slot's trial: its params, raw key, start pose and model.
+    self._host = dict(params=jax.tree_util.tree_map(np.array, prep.params),
+                      keys=np.array(prep.keys), qpos0=np.array(prep.qpos0),
+                      model=np.array(prep.model_index))
+    static = self.static
+    self._step = jax.jit(jax.vmap(lambda p, c, q, v: control_step(p, static, c, q, v)))
+    self._fresh = jax.jit(
+        lambda carry, keys, qpos, p, mask: jax.tree_util.tree_map(
+            lambda new, old: step.select(mask, new, old),
+            jax.vmap(lambda k, q, pp: step.one_carry(static, k, q, pp))(keys, qpos, p), carry))
+    self._frame = jax.jit(jax.vmap(lambda c, q: record_frame(static, c, q)))
+    self._carry = batch.init_carry(padded, static)
+    tc = time.perf_counter()
+    self._control()  # compiles; the carry it returns is discarded
+    self.compile_s = time.perf_counter() - tc
+    self.n_steps = 0
+
+  def refill(self, slots: np.ndarray, source: batch.Prepared, ids: np.ndarray) -> None:
+    """Slots ``slots`` start trials ``ids`` of ``source`` (a batch of the same models and
+    static configuration) from their beginning: model, physics state, params and controller
+    carry become those of a batch that starts with them."""
+    slots, ids = np.asarray(slots), np.asarray(ids)
+    h = self._host
+    self.batch.reset(ids=slots, stage=mujoco.mjtStage.mjSTAGE_NONE)
+    for key in ("keys", "qpos0"):
+      h[key][slots] = getattr(source, key)[ids]
+    jax.tree_util.tree_map(lambda dst, src: dst.__setitem__(slots, np.asarray(src)[ids]),
+                           h["params"], source.params)
+    if len(self.prep.models) > 1:
+      h["model"][slots] = source.model_index[ids]
+      self.batch.set_models([self.prep.models[i] for i in h["model"]])
+    self.qpos[slots] = h["qpos0"][slots]
+    self.qvel[slots] = 0.0
+    pad = self._pad
+    self.params = params_lib.to_device(jax.tree_util.tree_map(lambda x: x[pad], h["params"]))
+    self._carry = self._fresh(self._carry, jnp.asarray(h["keys"][pad]),
+                              jnp.asarray(h["qpos0"][pad], jnp.float32), self.params,
+                              jnp.asarray(np.isin(pad, slots)))
+
+  STATE_FIELDS = pool.STATE_FIELDS  # what a checkpoint holds of the engine
+
+  def checkpoint(self, slots: np.ndarray) -> dict:
+    """The slots' whole state between control steps: the engine's integration state and the
+    controller carry (numpy), from which ``restore`` continues them exactly."""
+    slots = np.asarray(slots)
+    return dict(physics={f: np.array(self.batch.bind(f)[slots]) for f in self.STATE_FIELDS},
+                carry=jax.tree_util.tree_map(lambda x: np.asarray(x)[slots], self._carry))
+
+  def restore(self, slots: np.ndarray, source: batch.Prepared, ids: np.ndarray,
+              saved: dict) -> None:
+    """Slots ``slots`` continue trials ``ids`` of ``source`` from ``checkpoint`` rows."""
+    slots = np.asarray(slots)
+    self.refill(slots, source, ids)
+    for f, v in saved["physics"].items():
+      self.batch.bind(f)[slots] = v
+    pos = [np.flatnonzero(self._pad == k) for k in slots]  # a slot and its padding copies
+    rows = np.concatenate(pos)
+    src = np.concatenate([np.full(len(q), i) for i, q in enumerate(pos)])
+    carry = jax.tree_util.tree_map(np.array, self._carry)
+    jax.tree_util.tree_map(lambda dst, v: dst.__setitem__(rows, np.asarray(v)[src]), carry,
+                           saved["carry"])
+    self._carry = jax.tree_util.tree_map(jnp.asarray, carry)
+
+  def _substeps(self, live, nstep):
+    try:
+      self.batch.step(ids=live, nstep=nstep)
+    except mujoco.batch.SimulationError:
+      # The engine gave up on an arena (it would reset it): poison its state so that the
+      # metrics record the divergence instead of a silent restart.
+      bad = [i for i in live if self.batch.error(int(i))]
+      self.qpos[bad] = np.nan
+
+  def _control(self):
+    q = jnp.asarray(self.qpos[self._pad], jnp.float32)
+    v = jnp.asarray(self.qvel[self._pad], jnp.float32)
+    return self._step(self.params, self._carry, q, v)
+
+  @property
+  def carry(self) -> step.Carry:
+    """Controller state and metrics of the batch's arenas (without the padding)."""
+    return jax.tree_util.tree_map(lambda x: x[: self.n], self._carry)
+
+  @property
+  def done(self) -> np.ndarray:
+    return np.asarray(self._carry.m.done)[: self.n]  # one transfer, no per-leaf slicing
+
+  def frame(self) -> dict[str, np.ndarray]:
+    """The current state of every arena, as ``record_frame`` gives it."""
+    return jax.tree_util.tree_map(np.asarray, self._frame(self.carry, jnp.asarray(self.qpos)))
+
+  def advance(self) -> bool:
+    """One control step of every live arena. Returns whether every arena has finished."""
+    u, self._carry = self._control()
+    done = self.done
+    if done.all():
+      return True
+    self.ctrl[:] = np.asarray(u)[: self.n]
+    live = np.flatnonzero(~done)
+    if self.static.faults:  # stopped robots are held after every substep
+      cs = self.carry.cs
+      mask = np.asarray(jax.vmap(controller.stopped)(self.params, self._carry.cs))[: self.n]
+      pose = np.asarray(cs.fail_pose)
+      for _ in range(self.static.substeps):
+        self._substeps(live, 1)
+        self.qpos[:], self.qvel[:] = hold_stopped(mask, pose, self.qpos, self.qvel, xp=np)
+    else:
+      self._substeps(live, self.static.substeps)
+    self.n_steps += 1
+    return False
+
+
+def run(prep: batch.Prepared, *, record_every, progress) -> batch.Result:
+  st = MujocoStepper(prep)
+  n = len(prep.model_index)
+  frames = []
+  while True:
+    if record_every and st.n_steps % record_every == 0:
+      frames.append(st.frame())
+    finished = st.advance()
+    if finished:
+      if record_every:
+        frames.append(st.frame())
+      break
+    if progress and st.n_steps % 50 == 0:
+      progress(int(st.done.sum()), n)
+  if progress:
+    progress(n, n)
+  return batch.finish(prep, st.carry, frames, st.compile_s, st.t0, "mujoco")
+
+
+REFILL_EVERY = 10  # mujoco pool: control steps between refills
+
+
+def run_pool(prep: batch.Prepared, size: int, *, progress, on_finished, record_every=0,
+             n_rec=0, resume=None, on_interrupt=None) -> batch.Result:
+  """The C engine with ``size`` slots: every ``REFILL_EVERY`` control steps, slots whose trial
+  has ended start the next waiting trials (``MujocoStepper.refill``). The first ``n_rec``
+  trials, in the first slots, are recorded every ``record_every`` control steps.
+
+  ``resume`` (dict(ids, saved)) continues trials ``ids`` (which start in slots ``ids``) from a
+  ``MujocoStepper.checkpoint``. On an interrupt, the trials that have ended go to
+  ``on_finished``, and the live ones (not recorded) to ``on_interrupt(ids, checkpoint)``.
+  """
+  first = np.arange(size)
+  st = MujocoStepper(dataclasses.replace(
+      prep, params=batch.take(prep.params, first), model_index=prep.model_index[first],
+      qpos0=prep.qpos0[first], keys=prep.keys[first]))
+  if resume is not None and len(resume["ids"]):
+    ids = np.asarray(resume["ids"])
+    if ids.max() >= size:
+      raise ValueError("resume: the trials to continue must start in the first slots")
+    st.restore(ids, prep, ids, resume["saved"])
+  slots = pool.Slots(prep, size, n_rec, on_finished)
+  frames = []
+
+  def metrics_of(idx):
+    return batch.take(jax.tree_util.tree_map(np.asarray, (st._carry.m, st._carry.overflow)), idx)
+
+  def recorded():
+    return {k: v[:n_rec] for k, v in st.frame().items()}
+
+  def collect():
+    return slots.collect(st.done, metrics_of, recorded)
+
+  with pool.SafePoints() as safe:
+    try:
+      while True:
+        safe.check()
+        if n_rec and st.n_steps % record_every == 0:
+          frames.append(slots.frame(recorded()))
+        all_done = st.advance()
+        if not (all_done or st.n_steps % REFILL_EVERY == 0):
+          continue
+        new = slots.assign(collect())
+        if new.size:
+          st.refill(new, prep, slots.trial[new])
+        if progress:
+          progress(slots.finished, slots.n)
+        if slots.all_done:
+          break
+    except KeyboardInterrupt:
+      collect()
+      if on_interrupt is not None and slots.live.size:
+        on_interrupt(slots.trial[slots.live], st.checkpoint(slots.live))
+      raise
+  if n_rec:
+    frames.append(slots.frame(recorded()))
+  return slots.result(frames, st.compile_s, st.t0, "mujoco")

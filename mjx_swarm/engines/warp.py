@@ -1,0 +1,126 @@
+"""The ``mjx-warp`` engine: MuJoCo Warp behind MJX's API (``impl="warp"``), on a CUDA GPU or a CPU.
+
+``jax.vmap(mjx.step)`` becomes one Warp call over all worlds per physics step, which solves the
+contacts that touch rather than every candidate pair. The pool loop, refills, checkpoints and
+recording are ``engines.mjx``'s; this module says what differs from the JAX backend:
+
+- Models: ``mjx.put_model(m, impl="warp")``. Per-arena fields (masses, sizes, friction) are the
+  stacked leaves of ``engines.mjx.model_stacks`` and reach Warp batched through the vmap, indexed
+  per world. Mesh vertices cannot be batched, so shapes stay in separate compile groups (as they
+  do already: ``params.Static.meshes``).
+- Physics state: ``mjx.make_data(mjm, impl="warp", naconmax=..., njmax=...)``, vmapped over the
+  slots. The contact and constraint buffers are shared by all worlds, so batches are merged with
+  ``Data.where`` (``engines.mjx.merge_data``), never leaf by leaf.
+- Contacts: MJX's ``max_contact_points`` budget is ignored; Warp keeps up to ``naconmax``
+  contacts over all worlds and ``njmax`` constraint rows per world (sized by ``sizes``). A step
+  that overflows either sets a bit of the world's ``overflow`` mask; it is read after every
+  control step, counted in the trial's ``contact_overflow_steps`` (a trial with any is reported,
+  never silently kept), and cleared.
+- The Jacobian stays on MJX's automatic choice (sparse for nv > 32; dense raises past 60).
+- Warp compiles its kernels once per model structure and keeps them in its kernel cache
+  (``~/.cache/warp``, or ``WARP_CACHE_PATH``) between runs.
+- One device: Warp's shared buffers do not shard along the arena axis, so on several devices the
+  pool runs on the first one and says so.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from mjx_swarm import params as params_lib
+
+NAME = "mjx-warp"
+CONTACTS_PER_SLOT = 4  # touching contacts per robot slot: object, a wall, two robots
+CONTACTS_MARGIN = 16  # per world: the object on the floor (up to 4 per face) and on the walls
+ROWS_PER_CONTACT = 4  # constraint rows per contact (elliptic cone, condim 3: 3), with a margin
+
+
+def available() -> bool:
+  """Whether warp-lang imports (MJX's Warp backend needs it)."""
+  try:
+    import warp  # noqa: F401
+  except Exception:  # noqa: BLE001  a broken install is as good as none
+    return False
+  return True
+
+
+def contacts_per_world(n_slots: int, n_obstacles: int = 0) -> int:
+  """Touching contacts one arena may hold at once, with a margin (``naconmax`` / worlds)."""
+  return CONTACTS_PER_SLOT * n_slots + CONTACTS_MARGIN + 8 * n_obstacles
+
+
+def sizes(static: params_lib.Static, n_worlds: int) -> dict:
+  """``naconmax`` (contacts over all worlds) and ``njmax`` (rows per world) of a batch."""
+  per = contacts_per_world(static.n_slots, static.n_obstacles)
+  return dict(naconmax=int(n_worlds) * per, njmax=ROWS_PER_CONTACT * per)
+
+
+def _overflow_bits():
+  from mujoco.mjx.third_party.mujoco_warp._src.types import OverflowType as O
+  lost = (O.NEFC | O.NJMAX_NNZ | O.BROADPHASE | O.NARROWPHASE | O.CCD | O.NVMAX
+          | O.EPA_HORIZON)
+  # Tolerance 0 runs every solver iteration, by design: not an overflow, and not worth a print.
+  quiet = int(O.ALL) & ~int(O.ITERATIONS | O.LS_ITERATIONS)
+  return int(lost), quiet
+
+
+class WarpImpl:
+  """MJX's Warp backend (see the module docstring)."""
+
+  name = NAME
+  shards = False
+
+  def __init__(self):
+    if not available():
+      raise RuntimeError("the mjx-warp engine needs warp-lang: pip install -e '.[warp]' "
+                         "(or '.[cuda]' on a GPU)")
+    self.lost, self.warn = _overflow_bits()
+
+  def put_model(self, m: mujoco.MjModel):
+    from mujoco import mjx
+    mx = mjx.put_model(m, impl="warp")
+    opt = mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=self.warn))
+    return mx.replace(opt=opt)
+
+  def make_data(self, static: params_lib.Static, models, model, model_axes, qpos):
+    from mujoco import mjx
+    n = qpos.shape[0]
+    kw = sizes(static, n)
+    data = jax.vmap(lambda _: mjx.make_data(models[0], impl="warp", **kw))(jnp.arange(n))
+    return data.replace(qpos=qpos)
+
+  def lost_contacts(self, static: params_lib.Static, data) -> jax.Array:
+    return (data._impl.overflow & self.lost) != 0
+
+  def after_step(self, data):
+    """Clears the overflow mask (sticky in Warp), so each control step reports its own."""
+    return data.replace(_impl=data._impl.replace(overflow=jnp.zeros_like(data._impl.overflow)))
+
+  def check_devices(self, devices) -> list:
+    devices = list(devices)
+    if len(devices) > 1:
+      print(f"mjx-warp: runs on one device, {devices[0]} (of {len(devices)} visible): Warp's "
+            "contact buffers are shared by all worlds and do not shard", file=sys.stderr)
+    return devices[:1]
+
+
+def touching(static: params_lib.Static, data) -> np.ndarray:
+  """Contacts held and broadphase candidates over all worlds of a Warp batch (host ints), to size
+  ``naconmax`` from measured maxima."""
+  return np.asarray([int(np.asarray(data._impl.nacon).max()),
+                     int(np.asarray(data._impl.ncollision).max())])
+
+
+def data_bytes(m: mujoco.MjModel) -> int:
+  """Device memory [bytes] of one world's Warp physics state for the arena model ``m`` (robot
+  slots: 3 dofs each beside the object's free joint), with its share of the contact buffer."""
+  from mujoco import mjx
+  per = contacts_per_world(max(1, (m.nv - 6) // 3))
+  d = jax.eval_shape(lambda: mjx.make_data(m, impl="warp", naconmax=per,
+                                           njmax=ROWS_PER_CONTACT * per))
+  return int(sum(np.prod(x.shape) * x.dtype.itemsize for x in jax.tree_util.tree_leaves(d)))
