@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
 import tomllib
 from pathlib import Path
@@ -22,6 +23,8 @@ import jax
 import numpy as np
 
 from mjx_swarm import api, config, rollout
+from mjx_swarm.engines import mjx as mjx_engine
+from mjx_swarm.engines import warp as warp_engine
 
 
 def _scenario(n_robots: int, **kw) -> config.Scenario:
@@ -62,38 +65,47 @@ def _tile(warm: dict, batch: int):
 
 
 def bench_mjx(n_robots: int, batch: int, steps: int, unroll: bool | None = None,
-              warm: dict | None = None, **kw) -> dict:
-  """Times ``steps`` control steps of ``batch`` arenas on the default JAX device, from the
-  start states or from ``warm`` (``warm_states``)."""
+              warm: dict | None = None, backend: str = "mjx", **kw) -> dict:
+  """Times ``steps`` control steps of ``batch`` arenas on the default JAX device with an MJX
+  engine (``backend``: "mjx" or "mjx-warp"), from the start states or from ``warm``
+  (``warm_states``). ``compile_s`` is XLA's compile; ``first_call_s`` the first (untimed) call,
+  which on mjx-warp also loads or builds Warp's kernels."""
   import jax.numpy as jnp
   s = _scenario(n_robots, **kw)
   prep = rollout.prepare([s] * batch, [rollout.trial_seed(0, 0, i) for i in range(batch)])
-  model, axes, p, state = rollout.mjx_setup(prep)
+  model, axes, p, state = rollout.mjx_setup(prep, backend)
   if warm is not None:
     qpos, qvel, carry = _tile(warm, batch)
     state = (state[0].replace(qpos=jnp.asarray(qpos, jnp.float32),
                               qvel=jnp.asarray(qvel, jnp.float32)),
              jax.tree_util.tree_map(jnp.asarray, carry))
-  unroll = rollout.unroll_default() if unroll is None else unroll
-  chunk = rollout.make_mjx_chunk(prep.static, axes, steps, 0, unroll=unroll)
+  unroll = mjx_engine.unroll_default() if unroll is None else unroll
+  unroll = unroll and backend == "mjx"
+  chunk = rollout.make_mjx_chunk(prep.static, axes, steps, 0, unroll=unroll, backend=backend)
   t0 = time.perf_counter()
   compiled = chunk.lower(model, p, state).compile()
   compile_s = time.perf_counter() - t0
+  t0 = time.perf_counter()
   state, _ = compiled(model, p, state)  # warm-up
   jax.block_until_ready(state)
+  first_s = time.perf_counter() - t0
   t0 = time.perf_counter()
   state, _ = compiled(model, p, state)
   jax.block_until_ready(state)
   wall = time.perf_counter() - t0
   mem = jax.devices()[0].memory_stats() or {}
   n_phys = batch * steps * s.substeps
-  return dict(backend="mjx-unrolled" if unroll else "mjx", warmup_s=_warm_s(warm, s),
+  name = "mjx-unrolled" if unroll else backend
+  return dict(backend=name, warmup_s=_warm_s(warm, s),
               device=jax.devices()[0].device_kind, n_robots=n_robots,
               batch=batch, steps=steps, substeps=s.substeps, wall_s=wall, compile_s=compile_s,
-              arena_steps_per_s=n_phys / wall, robot_steps_per_s=n_phys * n_robots / wall,
+              first_call_s=first_s, arena_steps_per_s=n_phys / wall,
+              robot_steps_per_s=n_phys * n_robots / wall,
+              ms_per_physics_step=1e3 * wall / (steps * s.substeps),
               sim_s_per_wall_s=batch * steps * s.substeps * s.dt_s / wall,
-              peak_bytes=mem.get("peak_bytes_in_use"), diverged=int(np.asarray(
-                  state[1].m.diverged).sum()))
+              peak_bytes=mem.get("peak_bytes_in_use"),
+              contact_overflow_steps=int(np.asarray(state[1].overflow).sum()),
+              diverged=int(np.asarray(state[1].m.diverged).sum()))
 
 
 def bench_mujoco(n_robots: int, batch: int, steps: int, physics_only: bool = False,
@@ -124,6 +136,7 @@ def bench_mujoco(n_robots: int, batch: int, steps: int, physics_only: bool = Fal
               "CPU threads", n_robots=n_robots, batch=batch, steps=steps, substeps=s.substeps,
               wall_s=wall, compile_s=st.compile_s, arena_steps_per_s=n_phys / wall,
               robot_steps_per_s=n_phys * n_robots / wall,
+              ms_per_physics_step=1e3 * wall / (steps * s.substeps),
               sim_s_per_wall_s=batch * steps * s.substeps * s.dt_s / wall, peak_bytes=None,
               diverged=int(np.asarray(st.carry.m.diverged).sum()))
 
@@ -209,6 +222,7 @@ def summarize(rows: list[dict], ceil: dict | None, table1_wall_s: float | None =
                default=None)
   cpu20 = max((r["robot_steps_per_s"] for r in base if r["n_robots"] == 20), default=None)
   out = dict(card=(best20 or (mjx[0] if mjx else {})).get("device"),
+             backend=None if best20 is None else best20["backend"],
              robot_steps_per_s_20=None if best20 is None else best20["robot_steps_per_s"],
              best_batch_20=None if best20 is None else best20["batch"],
              best_backend_20=None if best20 is None else best20["backend"],
@@ -239,6 +253,14 @@ def _ints(text: str) -> list[int]:
   return [int(x) for x in text.split(",") if x]
 
 
+def _names(text: str) -> list[str]:
+  names = [x for x in text.split(",") if x]
+  bad = [x for x in names if x not in ("mjx", "mjx-warp")]
+  if bad or not names:
+    raise config.ScenarioError(f"--engines: {text!r}; allowed: a comma list of mjx-warp, mjx")
+  return names
+
+
 def register(sub) -> None:
   p = sub.add_parser("bench", help="throughput of MJX batches and of the CPU MuJoCo baseline")
   p.add_argument("--robots", type=_ints, default=[5, 20, 50, 100])
@@ -249,8 +271,11 @@ def register(sub) -> None:
                  help="time every case from states this many simulated seconds into trials "
                  "(robots pushing), stepped there by the C engine on --cpu-batch arenas; 0: from "
                  "the start states")
+  p.add_argument("--engines", type=_names, default=None, metavar="E,F",
+                 help="MJX engines to time, of mjx-warp and mjx (default: both where warp-lang "
+                 "imports, else mjx)")
   p.add_argument("--no-mjx", action="store_true", help="only the CPU baseline")
-  p.add_argument("--no-baseline", action="store_true", help="only MJX")
+  p.add_argument("--no-baseline", action="store_true", help="only the MJX engines")
   p.add_argument("--solver-loops", choices=("auto", "unrolled", "stock", "both"), default="auto",
                  help="MJX solver loops: MJX's own (default) or unrolled")
   p.add_argument("--ceilings", action="store_true",
@@ -279,18 +304,23 @@ def cmd_bench(args) -> int:
   args.out.mkdir(parents=True, exist_ok=True)
   rows = []
   hdr = (f"{'backend':<16}{'robots':>7}{'batch':>8}{'arena-steps/s':>15}{'robot-steps/s':>15}"
-         f"{'sim-s/s':>10}{'compile s':>10}{'peak MiB':>10}")
+         f"{'ms/step':>9}{'sim-s/s':>10}{'compile s':>10}{'peak MiB':>10}")
   print(hdr, flush=True)
 
   def show(r):
     rows.append(r)
     mib = "" if r["peak_bytes"] is None else f"{r['peak_bytes'] / 2**20:.0f}"
     print(f"{r['backend']:<16}{r['n_robots']:>7}{r['batch']:>8}{r['arena_steps_per_s']:>15.4g}"
-          f"{r['robot_steps_per_s']:>15.4g}{r['sim_s_per_wall_s']:>10.4g}"
+          f"{r['robot_steps_per_s']:>15.4g}{r['ms_per_physics_step']:>9.3g}"
+          f"{r['sim_s_per_wall_s']:>10.4g}"
           f"{r['compile_s']:>10.1f}{mib:>10}", flush=True)
     (args.out / "bench.json").write_text(json.dumps(
         {"rows": rows, "provenance": api.provenance()}, indent=2, default=str))
 
+  engines = args.engines or (["mjx-warp", "mjx"] if warp_engine.available() else ["mjx"])
+  if "mjx-warp" in engines and not warp_engine.available():
+    raise config.ScenarioError("--engines: mjx-warp needs warp-lang: pip install -e '.[warp]'")
+  tried, failed = {}, {}
   ceil = None
   if args.ceilings:
     ceil = ceilings()
@@ -306,12 +336,16 @@ def cmd_bench(args) -> int:
       show(bench_mujoco(n, args.cpu_batch, args.steps, physics_only=True, warm=warm, **kw))
       show(bench_mujoco(n, args.cpu_batch, args.steps, warm=warm, **kw))
     if not args.no_mjx:
-      for b in args.batch:
-        for unroll in _unroll_choices(args.solver_loops):
-          try:
-            show(bench_mjx(n, b, args.steps, unroll=unroll, warm=warm, **kw))
-          except Exception as e:  # out of memory at the largest batches: report and go on
-            print(f"mjx robots={n} batch={b}: {type(e).__name__}: {str(e)[:200]}", flush=True)
+      for engine in engines:
+        for b in args.batch:
+          for unroll in _unroll_choices(args.solver_loops) if engine == "mjx" else [False]:
+            tried[engine] = tried.get(engine, 0) + 1
+            try:
+              show(bench_mjx(n, b, args.steps, unroll=unroll, warm=warm, backend=engine, **kw))
+            except Exception as e:  # out of memory at the largest batches: report and go on
+              failed[engine] = failed.get(engine, 0) + 1
+              print(f"{engine} robots={n} batch={b}: {type(e).__name__}: {str(e)[:200]}",
+                    flush=True)
   wall = None
   if args.table1 is not None:
     wall = json.loads((args.table1 / "provenance.json").read_text()).get("wall_s")
@@ -325,5 +359,11 @@ def cmd_bench(args) -> int:
           f"({f['bound']}); measured {f['measured_s_per_arena_step']:.3g} s = "
           f"{summary['floor_ratio']:.1f} x the floor", flush=True)
   if summary["ratio_vs_cpu"]:
-    print(f"best MJX / CPU baseline at 20 robots: {summary['ratio_vs_cpu']:.2f} x", flush=True)
+    print(f"best MJX engine ({summary['backend']}) / CPU baseline at 20 robots: "
+          f"{summary['ratio_vs_cpu']:.2f} x", flush=True)
+  dead = [e for e in tried if failed.get(e, 0) == tried[e]]
+  if dead:  # an engine that ran no case at all is an error, not a row left out
+    print(f"mjx-swarm bench: {', '.join(dead)} ran none of its {sum(tried[e] for e in dead)} "
+          "case(s); the errors are above", file=sys.stderr)
+    return 1
   return 0

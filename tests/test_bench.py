@@ -19,3 +19,28 @@ def test_bench_smoke(tmp_path, capsys):
   printed = capsys.readouterr().out
   assert "mujoco-physics" in printed and "warm states, 3 robots: 0.5 s into 2 trials" in printed
   assert "versions" in out["provenance"]
+
+
+def test_bench_times_the_warp_engine(tmp_path):
+  rc = cli.main(["bench", "--robots", "3", "--batch", "2", "--steps", "1", "--no-baseline",
+                 "--engines", "mjx-warp", "--warmup-s", "0", "--out", str(tmp_path)])
+  assert rc == 0
+  rows = json.loads((tmp_path / "bench.json").read_text())["rows"]
+  assert [r["backend"] for r in rows] == ["mjx-warp"]
+  assert rows[0]["arena_steps_per_s"] > 0 and rows[0]["contact_overflow_steps"] == 0
+  summary = json.loads((tmp_path / "summary.json").read_text())
+  assert summary["backend"] is None  # no 20-robot row: nothing to rank
+
+
+def test_an_engine_that_runs_no_case_exits_nonzero(tmp_path, monkeypatch, capsys):
+  from mjx_swarm import bench
+
+  def broken(*a, **k):
+    raise RuntimeError("no such device")
+  monkeypatch.setattr(bench, "bench_mjx", broken)
+  rc = cli.main(["bench", "--robots", "3", "--batch", "2", "--steps", "1", "--no-baseline",
+                 "--engines", "mjx", "--warmup-s", "0", "--out", str(tmp_path)])
+  assert rc == 1
+  err = capsys.readouterr()
+  assert "mjx robots=3 batch=2: RuntimeError: no such device" in err.out
+  assert "mjx ran none of its 1 case(s)" in err.err

@@ -1,4 +1,7 @@
-"""mjx backend: a sweep sharded over 4 (forced host) devices equals the 1-device run; replay.
+"""MJX engines: a sweep on 4 (forced host) devices equals the 1-device run; replay.
+
+On mjx the arena axis is sharded over the 4 devices; mjx-warp runs on one of them (Warp's
+contact buffers are shared by all worlds) and says so.
 
 Each run is a subprocess, so that ``XLA_FLAGS=--xla_force_host_platform_device_count=4``
 applies before JAX starts. Tiny: 2 robots, 2 points x 3 trials, a 2 s timeout. Trial 0 of each
@@ -11,6 +14,7 @@ import subprocess
 import sys
 
 import pandas as pd
+import pytest
 from test_sweep import base_table
 
 SWEEP = """
@@ -27,6 +31,10 @@ CHECK = ("import jax, sys; from mjx_swarm import cli; "
          "sys.exit(cli.main(sys.argv[2:]))")
 
 
+def _write(tmp_path, backend):
+  (tmp_path / "shard.toml").write_text(SWEEP.replace('backend = "mjx"', f'backend = "{backend}"'))
+
+
 def run(tmp_path, n_devices: int):
   env = dict(os.environ, JAX_PLATFORMS="cpu")
   env.pop("XLA_FLAGS", None)
@@ -41,20 +49,23 @@ def run(tmp_path, n_devices: int):
           p.stderr)
 
 
-def test_four_devices_equal_one(tmp_path):
-  (tmp_path / "shard.toml").write_text(SWEEP)
+@pytest.mark.parametrize("backend,used", [("mjx", 4), ("mjx-warp", 1)])
+def test_four_devices_equal_one(tmp_path, backend, used):
+  _write(tmp_path, backend)
   one, traj_one, _ = run(tmp_path, 1)
   four, traj_four, log = run(tmp_path, 4)
-  assert "(4 device(s))" in log
-  assert len(one) == len(four) == 6 and set(one.backend) == {"mjx"}
+  assert f"({used} device(s))" in log
+  assert len(one) == len(four) == 6 and set(one.backend) == {backend}
   pd.testing.assert_frame_equal(one, four)
   assert set(zip(traj_one.point_id, traj_one.trial, strict=True)) == {(0, 0), (1, 0)}
   pd.testing.assert_frame_equal(traj_one, traj_four)  # recorded frames are sharded too
 
 
-def test_mjx_replay_equals_sweep_row(tmp_path):
-  """On mjx too, a row replays alone to exactly the sweep's metrics (1 device, CPU)."""
-  (tmp_path / "shard.toml").write_text(SWEEP)
+@pytest.mark.parametrize("backend", ["mjx", "mjx-warp"])
+def test_mjx_replay_equals_sweep_row(tmp_path, backend):
+  """On the MJX engines too, a row replays alone to exactly the sweep's metrics (1 device,
+  CPU)."""
+  _write(tmp_path, backend)
   run(tmp_path, 1)
   env = dict(os.environ, JAX_PLATFORMS="cpu")
   env.pop("XLA_FLAGS", None)
