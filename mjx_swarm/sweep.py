@@ -112,14 +112,14 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 
 import jax
 import numpy as np
 import pandas as pd
 
-from mjx_swarm import api, config, rollout, scene
+from mjx_swarm import api, cluster, config, rollout, scene
 from mjx_swarm import params as params_lib
 
 TOP_KEYS = ("name", "description", "seed", "trials", "backend", "trajectory_trials",
@@ -393,7 +393,8 @@ def point_hash(sweep: Sweep, point_id: int, backend: str) -> str:
 
 def _mjx_data_bytes(model) -> int:
   from mujoco import mjx
-  d = jax.eval_shape(mjx.make_data, mjx.put_model(model))
+  # The local device: on several processes jax.devices()[0] may be another process's.
+  d = jax.eval_shape(mjx.make_data, mjx.put_model(model, device=jax.local_devices()[0]))
   return int(sum(np.prod(x.shape) * x.dtype.itemsize for x in jax.tree_util.tree_leaves(d)))
 
 
@@ -457,8 +458,10 @@ class Chunk:
 def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
          limit: int | None = None, share: int = 1,
          inflight: Sequence[tuple[int, int]] = (),
-         points: Sequence[int] | None = None) -> list[Chunk]:
-  """The chunks that run the trials not in ``done`` (of ``points`` only, if given).
+         points: Sequence[int] | None = None,
+         only: Collection[tuple[int, int]] | None = None) -> list[Chunk]:
+  """The chunks that run the trials not in ``done`` (of ``points`` only, and of the (point,
+  trial) pairs in ``only``, if given: a ``--shard``).
 
   One pool per group: its recorded (trajectory) trials first, then the trials of ``inflight``
   that continue from checkpoints, each in a slot of its own from the start.
@@ -467,7 +470,8 @@ def plan(sweep: Sweep, backend: str, done: set[tuple[int, int]],
   chunks = []
   for gi, g in enumerate(groups(sweep)):
     todo = [(pid, tr) for pid in g.point_ids if points is None or pid in points
-            for tr in range(sweep.trials) if (pid, tr) not in done]
+            for tr in range(sweep.trials) if (pid, tr) not in done
+            and (only is None or (pid, tr) in only)]
     rec = [j for j in todo if j[1] < sweep.trajectory_trials]
     rest = [j for j in todo if j[1] >= sweep.trajectory_trials]
     cont = [j for j in rest if j in resumable]
@@ -779,6 +783,7 @@ def run_sweep(sweep: Sweep, out: str | Path, **kw) -> SweepRun:
 def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv: bool = False,
                force: bool = False, restart: bool = False, chunk: int | None = None,
                concurrent: int = 1, points: Sequence[int] | None = None,
+               jobs: Collection[tuple[int, int]] | None = None, extra: dict | None = None,
                progress_factory: Callable[[int], Callable[[int, int], None]] | None = None,
                log: Callable[[str], None] | None = None) -> SweepRun:
   """Runs every trial of ``sweep`` not already finished in ``out``; writes the results.
@@ -796,6 +801,9 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
       the shapes of a Table I sweep) overlap. Results do not depend on it.
     points: run only these point ids now (``--points``); the table then holds their trials
       alone, and a later run without it runs the rest. Results do not depend on it.
+    jobs: run only these (point_id, trial) pairs (a ``--shard``, ``shard.plan``); the table
+      then holds them alone. Results do not depend on it.
+    extra: more provenance entries (a shard's index, count and jobs).
     progress_factory: called with the number of trials to run; returns progress(done, total).
     log: called with one-line messages.
 
@@ -810,6 +818,9 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
     _check_int("--chunk", chunk, 1)
   _check_int("--concurrent", concurrent, 1)
   selected = select_points(sweep, points)
+  if jobs is not None:
+    jobs = {(int(p), int(t)) for p, t in jobs}
+    selected = [p for p in selected if any(j[0] == p for j in jobs)]
   backend = rollout.resolve_backend(sweep.backend if backend is None else backend)
   out = Path(out)
   resolved = sweep.resolved(backend)
@@ -844,13 +855,13 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
         old_trials["trial"] < sweep.trials)
     kept = old_trials[ok].drop_duplicates(["point_id", "trial"], keep="first")
     done = set(zip(kept["point_id"].astype(int), kept["trial"].astype(int), strict=True))
-  n_total = len(selected) * sweep.trials
-  reused = sum(pid in selected for pid, _ in done)
+  n_total = len(selected) * sweep.trials if jobs is None else len(jobs)
+  reused = sum(pid in selected and (jobs is None or (pid, tr) in jobs) for pid, tr in done)
   if writer and (out / PARTS).is_dir():
     _prune_inflight(out, hashes, done)
   inflight = _read_inflight(out, hashes, done)
   chunks = plan(sweep, backend, done, chunk, share=concurrent, inflight=list(inflight),
-                points=selected)
+                points=selected, only=jobs)
   n_todo = n_total - reused
   only = "" if len(selected) == len(sweep.points) else f" (--points {_id_list(selected)})"
   log(f"sweep {sweep.name}: {len(selected)} point(s){only} x {sweep.trials} trials = {n_total}; "
@@ -975,7 +986,7 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
         paths=[], backend=backend, ran=ran, reused=reused, wall_s=time.perf_counter() - t0,
         compile_s=compile_s, provenance={})
   return _finish(sweep, out, backend, fp, resolved, sessions + [session], csv, ran, reused,
-                 time.perf_counter() - t0, compile_s, selected)
+                 time.perf_counter() - t0, compile_s, selected, jobs, extra or {})
 
 
 def select_points(sweep: Sweep, points: Sequence[int] | None) -> list[int]:
@@ -1000,15 +1011,20 @@ def _now() -> str:
 
 
 def _finish(sweep, out, backend, fp, resolved, sessions, csv, ran, reused, wall_s,
-            compile_s, selected) -> SweepRun:
+            compile_s, selected, jobs=None, extra=None) -> SweepRun:
   trials, traj = _read_parts(out)
+  if trials is None:  # nothing to run (a shard without trials)
+    trials = pd.DataFrame({"point_id": [], "trial": [], "point_hash": []})
   hashes = {p.point_id: point_hash(sweep, p.point_id, backend) for p in sweep.points
             if p.point_id in selected}
   ok = trials["point_hash"].eq(trials["point_id"].map(hashes)) & (trials["trial"] < sweep.trials)
+  if jobs is not None:
+    ok &= pd.Series([j in jobs for j in zip(trials["point_id"], trials["trial"], strict=True)],
+                    index=trials.index)
   trials = (trials[ok].drop_duplicates(["point_id", "trial"], keep="first")
             .sort_values(["point_id", "trial"]).drop(columns="point_hash")
             .reset_index(drop=True))
-  want = len(selected) * sweep.trials
+  want = len(selected) * sweep.trials if jobs is None else len(jobs)
   got = set(zip(trials["point_id"], trials["trial"], strict=True))
   if len(trials) != want or len(got) != want:
     raise RuntimeError(f"sweep {sweep.name}: {len(got)} distinct trials on disk, expected {want}")
@@ -1018,6 +1034,9 @@ def _finish(sweep, out, backend, fp, resolved, sessions, csv, ran, reused, wall_
     # Poses of trials run with the physics of this sweep (a --force resume may leave others).
     sel = traj["point_hash"].eq(traj["point_id"].map(hashes)) & (
         traj["trial"] < min(sweep.trajectory_trials, sweep.trials))
+    if jobs is not None:
+      sel &= pd.Series([j in jobs for j in zip(traj["point_id"], traj["trial"], strict=True)],
+                       index=traj.index)
     traj = (traj[sel].drop_duplicates(["point_id", "trial", "t_s"])
             .sort_values(["point_id", "trial", "t_s"]).drop(columns="point_hash")
             .reset_index(drop=True))
@@ -1029,7 +1048,7 @@ def _finish(sweep, out, backend, fp, resolved, sessions, csv, ran, reused, wall_
       compile_groups=len(groups(sweep)),
       wall_s=sum(s.get("wall_s", 0.0) for s in sessions),
       compile_s=sum(s.get("compile_s", 0.0) for s in sessions), sessions=sessions,
-      created=_now())
+      created=_now(), **(extra or {}))
   table = out / ("trials.csv" if csv else "trials.parquet")
   other = out / ("trials.parquet" if csv else "trials.csv")
   if csv:
@@ -1098,8 +1117,15 @@ def register(sub) -> None:
   p.add_argument("--points", type=_point_ids, default=None, metavar="P,Q,...",
                  help="run only these point ids (the table holds their trials alone; a later "
                  "run without --points runs the rest)")
+  p.add_argument("--shard", type=cluster.parse_spec, default=None, metavar="I/N",
+                 help="run shard I of N (0 <= I < N) into OUT/shard-I-of-N, for a scheduler's "
+                 "array job; `mjx-swarm merge` joins the shards (README: on a cluster)")
+  p.add_argument("--distributed", action="store_true",
+                 help="one job of several processes: jax.distributed.initialize() first "
+                 "(JAX_COORDINATOR_ADDRESS, JAX_NUM_PROCESSES, JAX_PROCESS_ID or SLURM)")
   p.add_argument("--quiet", action="store_true", help="no progress bar")
   p.set_defaults(func=cmd_sweep)
+  cluster.register_merge(sub)
   r = sub.add_parser("replay", help="replay one trial of a sweep alone and print its metrics",
                      description="Runs trial T of point P of a sweep file alone, with the "
                      "sweep's seed and robot slots, and prints its metrics.")
@@ -1130,8 +1156,13 @@ def _interrupt(_signum, _frame):
 
 def cmd_sweep(args) -> int:
   from mjx_swarm import cli
+  if args.distributed:
+    cluster.init_distributed()
   sweep = load(args.file, trials=args.trials)
   out = args.out or Path("runs") / sweep.name
+  jobs = extra = None
+  if args.shard is not None:
+    out, jobs, extra = cluster.prepare(sweep, args.shard, out, points=args.points)
   enable_compilation_cache()
   factory = None if args.quiet else (lambda total: cli.tqdm_progress(total, sweep.name))
   log = lambda m: print(m, file=sys.stderr)
@@ -1141,7 +1172,8 @@ def cmd_sweep(args) -> int:
   try:
     res = run_sweep(sweep, out, backend=args.backend, csv=args.csv, force=args.force,
                     restart=args.restart, chunk=args.chunk, concurrent=args.concurrent,
-                    points=args.points, progress_factory=factory, log=log)
+                    points=args.points, jobs=jobs, extra=extra, progress_factory=factory,
+                    log=log)
   except KeyboardInterrupt:
     print(f"\ninterrupted: finished trials are saved in {out}; run the same command to resume",
           file=sys.stderr)
