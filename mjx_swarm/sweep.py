@@ -864,6 +864,8 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
                 points=selected, only=jobs)
   n_todo = n_total - reused
   only = "" if len(selected) == len(sweep.points) else f" (--points {_id_list(selected)})"
+  if jobs is not None:
+    only = f" (a shard: {n_total} of their trials)"
   log(f"sweep {sweep.name}: {len(selected)} point(s){only} x {sweep.trials} trials = {n_total}; "
       f"{reused} finished on disk, {n_todo} to run in {len(chunks)} chunk(s) on {backend} "
       f"({n_devices(backend)} device(s)), {len(groups(sweep))} compile group(s), "
