@@ -88,13 +88,21 @@ on the mujoco backend, and on mjx on a CPU, where the replay pads its batch to t
 Multi-device and multi-host: on the mjx backend the arena axis is sharded over every visible
 device (``jax.sharding.NamedSharding`` over a 1-D ``Mesh`` in ``rollout._run_mjx``); a pool has
 a multiple of the device count of slots, and spare slots run copies, which are dropped. Results
-equal those of a single device (tested on 4 forced host devices). On several hosts, call
-``jax.distributed.initialize()`` first (for example with
-``python -c "import jax; jax.distributed.initialize(); from mjx_swarm import cli; cli.main()" sweep
-FILE``, or the coordinator address, process count and id given as ``JAX_COORDINATOR_ADDRESS``
-etc. where JAX detects them), then run the same command on every host: every host prepares the
-same chunks, ``jax.devices()`` spans all hosts, and only process 0 writes the results (to a
-folder every host can read if resume is wanted). The multi-host path has not been run here.
+equal those of a single device (tested on 4 forced host devices). On several hosts, run the
+same ``sweep FILE --distributed`` command on every host: it calls ``jax.distributed.initialize()``
+(``cluster.init_distributed``: ``JAX_COORDINATOR_ADDRESS``, ``JAX_NUM_PROCESSES``,
+``JAX_PROCESS_ID``, or what SLURM sets) before JAX starts; every host prepares the same chunks,
+``jax.devices()`` spans all hosts, and only process 0 writes the results (to a folder every host
+can read if resume is wanted). Run with 2 CPU processes on one machine (tests/test_cluster.py):
+on the C engine, equal to one process bit for bit, only process 0 writes, and a kill -9 leaves a
+folder that a single-process run completes. On mjx it needs ``rollout.model_stacks`` to put
+its models on ``jax.local_devices()[0]``, and the processes to reach their first collective
+within 30 s of each other (gloo's rendezvous), so a barrier after compiling.
+
+Scheduler shards: ``--shard I/N`` runs shard I of N (``cluster.plan``: a deterministic,
+cost-balanced 1/N of the (point, trial) work, compile groups whole where that balances) into
+``OUT/shard-I-of-N``, an ordinary results folder that resumes on its own; ``mjx-swarm merge
+DIR... --out DIR`` (``cluster.merge``) checks the shards and writes one table.
 """
 
 from __future__ import annotations

@@ -96,13 +96,13 @@ def free_port() -> int:
     return s.getsockname()[1]
 
 
-def start_processes(f, out, n=2):
+def start_processes(f, out, n=2, **env_extra):
   port = free_port()
   return [subprocess.Popen(
       [sys.executable, "-c", AUDIT, str(out), "sweep", str(f), "--out", str(out), "--quiet",
        "--distributed"],
       env=env(JAX_COORDINATOR_ADDRESS=f"127.0.0.1:{port}", JAX_NUM_PROCESSES=str(n),
-              JAX_PROCESS_ID=str(i)),
+              JAX_PROCESS_ID=str(i), **env_extra),
       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in range(n)]
 
 
@@ -217,3 +217,22 @@ def test_three_shards_merge_equal_single(single, tmp_path):
   p = cli_run("merge", tmp_path / "a", tmp_path / "e", "--out", m, check=False)
   assert p.returncode == 1 and "not finished" in p.stderr and "2/3" in p.stderr
   assert not m.exists()
+
+
+@pytest.mark.skipif(not os.environ.get("MJX_SWARM_TEST_MJX_DISTRIBUTED"), reason=(
+    "needs rollout.model_stacks to put its models on jax.local_devices()[0] (on a process other "
+    "than 0, jax.devices()[0] is process 0's); about 3 min on 2 CPU cores"))
+def test_two_processes_mjx_equal_single(tmp_path):
+  """The SPMD path proper: on mjx the arena axis is sharded over both processes' devices."""
+  from test_sweep_sharding import SWEEP as MJX_SWEEP
+  f = tmp_path / "mjx.toml"
+  f.write_text(MJX_SWEEP)
+  # No persistent cache: a process that loads its program while the other compiles would reach
+  # the first collective more than gloo's 30 s rendezvous later.
+  cli_run("sweep", f, "--out", tmp_path / "one", "--quiet", MJX_SWARM_JAX_CACHE="off")
+  procs = start_processes(f, tmp_path / "two", MJX_SWARM_JAX_CACHE="off")
+  outs = [p.communicate(timeout=600) for p in procs]
+  for p, (o, e) in zip(procs, outs, strict=True):
+    assert p.returncode == 0, o + e[-3000:]
+  assert "(2 device(s))" in outs[0][1]
+  assert_same(tables(tmp_path / "two"), tables(tmp_path / "one"))
