@@ -18,6 +18,7 @@ own model leaves, params, start state and key.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import time
 
 import jax
@@ -29,9 +30,22 @@ from mjx_swarm import controller
 from mjx_swarm import params as params_lib
 from mjx_swarm.engines import batch, pool, step
 
+_BARRIERS = itertools.count()  # a jax.distributed barrier's name must differ per use
+
 
 def _is_none(a):
   return a is None
+
+
+def _all_processes_compiled():
+  """On several processes, waits until every one has compiled: gloo gives the processes 30 s
+  to reach their first collective together, and one that loads its program from the persistent
+  cache would otherwise wait there for one that compiles. (JAX's coordination client has no
+  public barrier.)"""
+  if jax.process_count() > 1:
+    from jax._src import distributed
+    distributed.global_state.client.wait_at_barrier(f"mjx_swarm_compiled_{next(_BARRIERS)}",
+                                                    3_600_000)
 
 
 class JaxImpl:
@@ -42,7 +56,9 @@ class JaxImpl:
 
   def put_model(self, m: mujoco.MjModel):
     from mujoco import mjx
-    return mjx.put_model(m)
+    # This process's own device: on the other processes of a jax.distributed job,
+    # jax.devices()[0] is process 0's.
+    return mjx.put_model(m, device=jax.local_devices()[0])
 
   def make_data(self, static: params_lib.Static, models, model, model_axes, qpos):
     """Fresh physics states of a batch of arenas at ``qpos`` (n, nq)."""
@@ -345,6 +361,7 @@ def run(impl, prep: batch.Prepared, *, record_every, chunk_steps, progress, pool
   refill_c = refill.lower(model, p, state, trials, stacks, put(src, at.arena),
                           put(np.zeros(size, bool), at.arena)).compile()
   compile_s = time.perf_counter() - tc
+  _all_processes_compiled()
 
   slots = pool.Slots(prep, size, n_rec, on_finished)
   frames = []
