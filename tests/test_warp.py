@@ -1,0 +1,116 @@
+"""The mjx-warp engine on the CPU (warp-lang runs there too): physics against MuJoCo's C engine and
+hand-derived results, with the solver settings as shipped (Newton 8, line search 20, tolerance 0).
+
+Warp compiles its kernels once per model structure into its kernel cache, so the first test of a
+fresh machine takes about a minute longer.
+"""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from test_physics import _settled, _two_robots
+from test_sweep import METRICS, TINY_VALUES
+
+from mjx_swarm import api, config, rollout
+from mjx_swarm.engines import warp
+
+pytestmark = pytest.mark.skipif(not warp.available(), reason="warp-lang is not installed")
+
+
+def _warp_pair(m, d, n_steps, xfrc=None):
+  """``n_steps`` of MuJoCo Warp (through MJX) from the C engine's state ``d``; returns qpos."""
+  from mujoco import mjx
+  impl = warp.WarpImpl()
+  mx = impl.put_model(m)
+  dx = mjx.make_data(m, impl="warp", naconmax=64, njmax=256)
+  dx = dx.replace(qpos=jnp.asarray(d.qpos, jnp.float32), qvel=jnp.asarray(d.qvel, jnp.float32),
+                  ctrl=jnp.asarray(d.ctrl, jnp.float32))
+  if xfrc is not None:
+    dx = dx.replace(xfrc_applied=jnp.asarray(xfrc, jnp.float32))
+  step = jax.jit(lambda dx: jax.lax.fori_loop(0, n_steps, lambda _, x: mjx.step(mx, x), dx))
+  dx = step(dx)
+  assert (np.asarray(dx._impl.overflow) & impl.lost) == 0  # nothing was dropped
+  return np.asarray(dx.qpos), np.asarray(dx.qvel)
+
+
+@pytest.mark.parametrize("contact", [False, True])
+def test_warp_step_matches_cpu_mujoco(contact):
+  """Same MJCF, same start: MuJoCo Warp and MuJoCo's C engine agree over 30 steps, as MJX's JAX
+  backend does (tests/test_physics.py): free driving to float32 rounding; a robot pushing the
+  object to a millimetre and a hundredth of a radian (float32 against float64 solvers)."""
+  m, d = _two_robots(1, gap=0.01 if contact else None, ctrl=[0.12, 0.0, 0.5, 0.1, 0.0, -0.5])
+  q, v = _warp_pair(m, d, 30)
+  for _ in range(30):
+    mujoco.mj_step(m, d)
+  pos = np.r_[0, 1, 3, 4, 6, 7]  # robot and object x, y
+  yaw = np.r_[2, 5]
+  np.testing.assert_allclose(q[pos], d.qpos[pos], atol=1e-3 if contact else 1e-5)
+  np.testing.assert_allclose(q[yaw], d.qpos[yaw], atol=1e-2 if contact else 1e-5)
+  assert np.all(np.isfinite(v))
+  if contact:  # the object was really pushed
+    assert d.qpos[6] - _two_robots(1, gap=0.01, ctrl=[0] * 6)[1].qpos[6] > 1e-4
+
+
+@pytest.mark.parametrize("shape", ["circle", "square"])
+def test_warp_push_below_friction_threshold_does_not_move_the_object(shape):
+  """0.9 mu m g for 2 s: less than 1 mm of creep, as on the C engine (the cylinder on the floor,
+  and the square's mesh: Warp's convex collider)."""
+  s = config.make(n_robots=1, object_shape=shape)
+  m, d = _settled(s)
+  obj = m.body("object").id
+  f = 0.9 * s.object_friction * s.object_mass_kg * 9.81
+  xfrc = np.zeros((m.nbody, 6))
+  xfrc[obj, :2] = f * math.cos(0.7), f * math.sin(0.7)
+  q0 = d.qpos.copy()
+  q, _ = _warp_pair(m, d, 200, xfrc)
+  j = m.jnt_qposadr[m.body_jntadr[obj]]
+  assert np.linalg.norm(q[j:j + 2] - q0[j:j + 2]) < 1e-3
+
+
+def test_warp_push_above_threshold_accelerates_at_coulomb_rate():
+  """F = 1.2 mu m g: the object slides with a = (F - mu m g) / m, within 5 %."""
+  s = config.make(n_robots=1)
+  m, d = _settled(s)
+  obj = m.body("object").id
+  mu_mg = s.object_friction * s.object_mass_kg * 9.81
+  xfrc = np.zeros((m.nbody, 6))
+  xfrc[obj, 0] = 1.2 * mu_mg
+  q0 = d.qpos.copy()
+  t = 1.0
+  q, _ = _warp_pair(m, d, int(t / s.dt_s), xfrc)
+  j = m.jnt_qposadr[m.body_jntadr[obj]]
+  expected = 0.5 * 0.2 * mu_mg / s.object_mass_kg * t**2
+  assert q[j] - q0[j] == pytest.approx(expected, rel=0.05)
+  assert abs(q[j + 1] - q0[j + 1]) < 0.02 * expected
+
+
+def test_warp_padding_matches_unpadded():
+  """k active robots in K slots against k slots, on Warp as on the C engine
+  (tests/test_sweep.py::test_padding_matches_unpadded): parked slots change nothing but the
+  rounding of sums over extra zeros (float32 here: to 1e-5, where the C engine's float64 gives
+  1e-6)."""
+  s = config.make(**{**TINY_VALUES, "timeout_s": 6.0, "object_density_kg_m2": 0.5})
+  n = 4
+  ref, _ = api.run_trials([s] * n, [0] * n, list(range(n)), 0, backend="mjx-warp", n_slots=3)
+  assert ref.path_length_m.max() > 0.01  # the object is pushed: contacts are exercised
+  df, _ = api.run_trials([s] * n, [0] * n, list(range(n)), 0, backend="mjx-warp", n_slots=5)
+  assert list(df.status) == list(ref.status)
+  for c in METRICS[2:]:
+    np.testing.assert_allclose(df[c], ref[c], rtol=1e-5, atol=1e-5, err_msg=c)
+  assert (df.contact_overflow_steps == 0).all() and (ref.contact_overflow_steps == 0).all()
+
+
+def test_too_small_contact_buffer_is_reported_per_trial(monkeypatch):
+  """Warp keeps at most naconmax contacts: a trial whose contacts overflow it is counted in
+  contact_overflow_steps, never dropped silently."""
+  s = config.make(**{**TINY_VALUES, "timeout_s": 2.0})
+  prep = rollout.prepare([s] * 2, [1, 2])
+  ok = rollout.run(prep, backend="mjx-warp", chunk_steps=5)
+  assert (ok.table["contact_overflow_steps"] == 0).all()
+  monkeypatch.setattr(warp, "sizes", lambda static, n: dict(naconmax=1, njmax=4))
+  starved = rollout.run(prep, backend="mjx-warp", chunk_steps=5)
+  assert (starved.table["contact_overflow_steps"] > 0).all()
