@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import figures, stats
+from mjx_swarm import store
 
 FAULT_AXIS = "fault_fraction"
 FAULT_KEYS = ("fault_kind", "fault_time_s", "fault_time_spread_s")
@@ -608,7 +609,8 @@ def sections(
 
     def table(name: str, frame: pd.DataFrame) -> str:
         written.append(out / f"{name}.csv")
-        frame.to_csv(written[-1], index=False)
+        with store.atomic(written[-1]) as tmp:
+            frame.to_csv(tmp, index=False)
         return f"[{name}.csv]({name}.csv)"
 
     def figure(paths: list[Path], title: str) -> None:

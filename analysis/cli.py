@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from analysis import stats
+from mjx_swarm import store
 
 PROG = "mjx-swarm figures"
 
@@ -52,6 +53,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         help="markdown file with the written analysis, included in report.md as 'Analysis'",
     )
     parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write into --out although it holds another kind of result",
+    )
+    parser.add_argument(
         "--vector",
         choices=("pdf", "svg"),
         default="pdf",
@@ -73,11 +79,17 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or (first if first.is_dir() else first.parent) / "figures"
     from analysis import report  # here, so that mounting the parser does not load matplotlib
 
+    missing = [str(r) for r in args.results if not Path(r).exists()]
+    if missing:  # before the output folder is created
+        print(f"{PROG}: error: no such results: {', '.join(missing)}", file=sys.stderr)
+        return 2
     try:
-        written = report.build_report(
-            args.results, out, args.n_boot, args.seed, args.vector, getattr(args, "notes", None)
-        )
-    except (FileNotFoundError, ValueError) as error:
+        store.check_writable(out)
+        with store.open_folder(out, "figures", force=getattr(args, "force", False)):
+            written = report.build_report(
+                args.results, out, args.n_boot, args.seed, args.vector, getattr(args, "notes", None)
+            )
+    except (FileNotFoundError, ValueError) as error:  # store.OutputError is a ValueError
         print(f"{PROG}: error: {error}", file=sys.stderr)
         return 2
     print(f"wrote {len(written)} files:")

@@ -15,6 +15,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Rectangle
 
 from analysis import io, stats
+from mjx_swarm import store
 
 matplotlib.use("Agg")
 
@@ -113,11 +114,13 @@ def _figure(nrows: int, ncols: int, height: float, **kwargs) -> tuple[Figure, np
 
 def _save(fig: Figure, out: Path, name: str, vector: str) -> list[Path]:
     paths = [out / f"{name}.png", out / f"{name}.{vector}"]
-    fig.savefig(paths[0])
+    with store.atomic(paths[0]) as tmp:  # each file appears whole, or not at all
+        fig.savefig(tmp)
     # Keep the layout of the first save: the same figure, and half the layout work.
     fig.set_layout_engine("none")
     # No creation date in the vector file, so reruns give identical files.
-    fig.savefig(paths[1], metadata={"pdf": {"CreationDate": None}, "svg": {"Date": None}}[vector])
+    with store.atomic(paths[1]) as tmp:
+        fig.savefig(tmp, metadata={"pdf": {"CreationDate": None}, "svg": {"Date": None}}[vector])
     return paths
 
 

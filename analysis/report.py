@@ -8,6 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from analysis import beyond, fidelity, figures, io, stats
+from mjx_swarm import store
 
 UNKNOWN = "unknown"
 # Column names of the dissertation's two experiments: their circle times differ (54.2 s in the
@@ -333,7 +334,8 @@ def write_report(
     for name, table in tables.items():
         if table is not None:
             written.append(out / f"{name}.csv")
-            table.to_csv(written[-1], index=False)
+            with store.atomic(written[-1]) as tmp:
+                table.to_csv(tmp, index=False)
 
     counts = trials["status"].value_counts()
     md = [
@@ -481,7 +483,7 @@ def write_report(
     md += ["## Provenance", ""]
     md += [_provenance_markdown(r, dt_trials, i + 1) for i, r in enumerate(provenance)]
     written.append(out / "report.md")
-    written[-1].write_text("\n".join(md), encoding="utf-8")
+    store.write_text(written[-1], "\n".join(md))
     return written
 
 

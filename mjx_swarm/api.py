@@ -27,6 +27,17 @@ def default_arenas(backend: str = "auto") -> int:
   return max(4, 4 * (os.cpu_count() or 1))
 
 
+def check_batch(scenario: config.Scenario, n, where: str = "--arenas") -> int:
+  """``n`` as a batch size of ``scenario`` that fits host memory: each arena holds its C engine
+  state (``MjModel.narena + nbuffer``, the mujoco engine's, a bound on MJX's host copies) and
+  one trial's rows (``config.TRIAL_HOST_BYTES``). Checked before anything is compiled."""
+  from mjx_swarm import scene
+  config.check_int(where, n, 1)
+  model = scene.build_model(scenario, max(1, scenario.n_robots))
+  return config.check_count(where, n, bytes_each=config.TRIAL_HOST_BYTES + int(
+      model.narena + model.nbuffer), what="arenas")
+
+
 def trials_frame(scenarios: Sequence[config.Scenario], point_ids: Sequence[int],
                  trial_ids: Sequence[int], seeds: Sequence[int],
                  result: rollout.Result) -> pd.DataFrame:
@@ -78,9 +89,9 @@ def run(scenario: config.Scenario | None = None, *, n_arenas: int | None = None,
     scenario = config.make(**{**dataclasses.asdict(scenario), **overrides})
   else:
     config.validate(scenario)
-  n = n_arenas or default_arenas(backend)
-  if n < 1:
-    raise config.ScenarioError(f"n_arenas: must be at least 1, got {n}")
+  config.check_seed("seed", seed)
+  n = check_batch(scenario, default_arenas(backend) if n_arenas is None else n_arenas,
+                  "n_arenas")
   bar = progress_bar.resolve(progress, n, timeout_s=scenario.timeout_s)
   df, _ = run_trials([scenario] * n, [0] * n, list(range(n)), seed, backend=backend,
                      progress=bar)
@@ -215,11 +226,12 @@ def provenance(**extra) -> dict:
 
 def write_results(df: pd.DataFrame, out: Path, *, csv: bool = False, **prov) -> list[Path]:
   """Writes trials.parquet (or .csv) and provenance.json into ``out``; returns the paths."""
+  from mjx_swarm import store
   out.mkdir(parents=True, exist_ok=True)
   table = out / ("trials.csv" if csv else "trials.parquet")
-  tmp = table.with_suffix(table.suffix + ".tmp")
-  df.to_csv(tmp, index=False) if csv else df.to_parquet(tmp, index=False)
-  os.replace(tmp, table)
-  meta = out / "provenance.json"
-  meta.write_text(json.dumps(provenance(**prov), indent=2, default=str))
+  with store.atomic(table) as tmp:
+    df.to_csv(tmp, index=False) if csv else df.to_parquet(tmp, index=False)
+  (out / ("trials.parquet" if csv else "trials.csv")).unlink(missing_ok=True)  # stale other
+  meta = store.write_text(out / "provenance.json",
+                          json.dumps(provenance(**prov), indent=2, default=str))
   return [table, meta]

@@ -269,14 +269,31 @@ def _overrides(items: list[str]) -> dict:
     name, sep, value = item.partition("=")
     if not sep:
       raise config.ScenarioError(f"--set: expected NAME=VALUE, got {item!r}")
-    out[name] = tomllib.loads(f"v = {value}")["v"] if value else value
+    try:
+      out[name] = tomllib.loads(f"v = {value}")["v"] if value else value
+    except tomllib.TOMLDecodeError:
+      raise config.ScenarioError(f"--set {name}: {value!r} is not a TOML value (a number, "
+                                 "true/false or a quoted string)") from None
   return out
 
 
 def cmd_bench(args) -> int:
+  from mjx_swarm import store
   kw = _overrides(args.overrides)
   config.make(**kw)  # bad names or values fail here, before any compile
-  args.out.mkdir(parents=True, exist_ok=True)
+  for n in args.robots:
+    config.make(**{**kw, "n_robots": n})
+  for b in [*args.batch, args.cpu_batch]:
+    config.check_count("--batch/--cpu-batch", b, bytes_each=config.TRIAL_HOST_BYTES,
+                       what="arenas")
+  config.check_count("--steps", args.steps, bytes_each=1, what="control steps")
+  store.check_writable(args.out)
+  with store.open_folder(args.out, "bench"):
+    return _bench(args, kw)
+
+
+def _bench(args, kw: dict) -> int:
+  from mjx_swarm import store
   rows = []
   hdr = (f"{'backend':<16}{'robots':>7}{'batch':>8}{'arena-steps/s':>15}{'robot-steps/s':>15}"
          f"{'sim-s/s':>10}{'compile s':>10}{'peak MiB':>10}")
@@ -288,7 +305,7 @@ def cmd_bench(args) -> int:
     print(f"{r['backend']:<16}{r['n_robots']:>7}{r['batch']:>8}{r['arena_steps_per_s']:>15.4g}"
           f"{r['robot_steps_per_s']:>15.4g}{r['sim_s_per_wall_s']:>10.4g}"
           f"{r['compile_s']:>10.1f}{mib:>10}", flush=True)
-    (args.out / "bench.json").write_text(json.dumps(
+    store.write_text(args.out / "bench.json", json.dumps(
         {"rows": rows, "provenance": api.provenance()}, indent=2, default=str))
 
   ceil = None
@@ -296,7 +313,7 @@ def cmd_bench(args) -> int:
     ceil = ceilings()
     print(f"ceilings on {ceil['device']}: {ceil['matmul_f32_flop_per_s'] / 1e12:.1f} TFLOP/s "
           f"float32 matmul, {ceil['copy_bytes_per_s'] / 1e9:.0f} GB/s copy", flush=True)
-    (args.out / "ceilings.json").write_text(json.dumps(ceil, indent=2))
+    store.write_text(args.out / "ceilings.json", json.dumps(ceil, indent=2))
   for n in args.robots:
     warm = warm_states(n, args.cpu_batch, args.warmup_s, **kw)
     if warm is not None:
@@ -316,7 +333,7 @@ def cmd_bench(args) -> int:
   if args.table1 is not None:
     wall = json.loads((args.table1 / "provenance.json").read_text()).get("wall_s")
   summary = summarize(rows, ceil, wall)
-  (args.out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+  store.write_text(args.out / "summary.json", json.dumps(summary, indent=2, default=str))
   if summary["floor"]:
     f = summary["floor"]
     print(f"floor (20 robots): {f['flop_per_arena_step'] / 1e6:.2f} MFLOP and "

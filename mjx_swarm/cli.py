@@ -53,11 +53,7 @@ def scenario_from_args(args: argparse.Namespace) -> config.Scenario:
   """The scenario given by --scenario FILE and the per-variable options."""
   values = {}
   if getattr(args, "scenario", None):
-    import tomllib
-    try:
-      values.update(tomllib.loads(args.scenario.read_text()))
-    except tomllib.TOMLDecodeError as e:
-      raise config.ScenarioError(f"{args.scenario}: not valid TOML: {e}") from e
+    values.update(config.read_toml(args.scenario, "--scenario file"))
   for f in dataclasses.fields(config.Scenario):
     v = getattr(args, f.name, None)
     if v is not None:
@@ -88,6 +84,8 @@ def register(sub) -> None:
   p.add_argument("--out", type=Path, default=Path("runs/run"),
                  help="output folder (default: %(default)s)")
   p.add_argument("--csv", action="store_true", help="write trials.csv instead of parquet")
+  p.add_argument("--force", action="store_true",
+                 help="write into --out although it holds other results (they are replaced)")
   p.set_defaults(func=cmd_run)
   # `figures` is the analysis package's command (pandas + matplotlib, no jax), mounted here.
   try:
@@ -102,17 +100,32 @@ def register(sub) -> None:
   f.set_defaults(func=lambda a: analysis_cli.run(a))
 
 
+def run_ident(scenario: config.Scenario, seed: int, n: int, backend: str) -> str:
+  """What identifies a run's results: the same scenario, seed, trials and engine give them."""
+  import hashlib
+  data = dict(scenario=dataclasses.asdict(scenario), seed=seed, n=n, backend=backend)
+  return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
 def cmd_run(args) -> int:
-  from mjx_swarm import api
-  scenario = scenario_from_args(args)
-  n = args.arenas if args.arenas is not None else api.default_arenas(args.backend)
-  if n < 1:
-    raise config.ScenarioError(f"--arenas: must be at least 1, got {n}")
+  from mjx_swarm import api, store
+  scenario = scenario_from_args(args)  # every input is checked before the folder is touched
+  seed = config.check_seed("--seed", args.seed)
+  n = api.check_batch(scenario, api.default_arenas(args.backend) if args.arenas is None
+                      else args.arenas)
+  store.check_writable(args.out)
+  ident = run_ident(scenario, seed, n, args.backend)
+  with store.open_folder(args.out, "run", ident, force=args.force):
+    return _run(args, scenario, seed, n)
+
+
+def _run(args, scenario: config.Scenario, seed: int, n: int) -> int:
+  from mjx_swarm import api, store
   t0 = time.perf_counter()
   print(api.scenario_line(scenario, backend=args.backend, n_trials=n), file=sys.stderr)
   bar = tqdm_progress(n, "trials", scenario.timeout_s)
   try:
-    df, result = api.run_trials([scenario] * n, [0] * n, list(range(n)), args.seed,
+    df, result = api.run_trials([scenario] * n, [0] * n, list(range(n)), seed,
                                 backend=args.backend, progress=bar)
   except config.ScenarioError:
     bar.close(clear=True)
@@ -123,9 +136,9 @@ def cmd_run(args) -> int:
     raise EngineError(f"{engine} could not run the trials") from e
   bar.close()
   paths = api.write_results(df, args.out, csv=args.csv, scenario=dataclasses.asdict(scenario),
-                            seed=args.seed, n_trials=n, backend=result.backend,
+                            seed=seed, n_trials=n, backend=result.backend,
                             wall_s=time.perf_counter() - t0, compile_s=result.compile_s)
-  (args.out / "config.json").write_text(json.dumps(dataclasses.asdict(scenario), indent=2))
+  store.write_text(args.out / "config.json", json.dumps(dataclasses.asdict(scenario), indent=2))
   print(api.format_summary(df, scenario, backend=result.backend))
   print(f"backend {result.backend}, {n} arenas, compile {result.compile_s:.1f} s, "
         f"wall {time.perf_counter() - t0:.1f} s")
@@ -252,11 +265,15 @@ def main(argv: list[str] | None = None) -> int:
   if args.command is None:
     parser.print_help()
     return 2
+  from mjx_swarm import store
   try:
     return args.func(args)
-  except config.ScenarioError as e:
+  except (config.ScenarioError, store.OutputError) as e:
     print(f"error: {e}", file=sys.stderr)
     return 2
+  except KeyboardInterrupt:
+    print(f"\nmjx-swarm {args.command}: interrupted", file=sys.stderr)
+    return 130
   except Exception as e:
     if args.traceback:
       raise
@@ -267,5 +284,22 @@ def main(argv: list[str] | None = None) -> int:
     return 1
 
 
+def entry() -> None:
+  """The ``mjx-swarm`` program: ``main``, then exit. Once the command has returned, its results
+  are written: a Ctrl-C (or SIGTERM) landing while the interpreter exits, inside JAX's and
+  Python's exit cleanup, would only print a traceback over a correct result, so both are
+  ignored from then on and the exit status is the command's."""
+  import signal
+  try:
+    rc = main()
+  except KeyboardInterrupt:  # before a command started (parsing, imports)
+    print("\nmjx-swarm: interrupted", file=sys.stderr)
+    rc = 130
+  signal.signal(signal.SIGINT, signal.SIG_IGN)
+  signal.signal(signal.SIGTERM, signal.SIG_IGN)
+  sys.stdout.flush()
+  sys.exit(rc)
+
+
 if __name__ == "__main__":
-  sys.exit(main())
+  entry()

@@ -44,6 +44,10 @@ CONE_ALPHA = 38  # of 255: the cones of sight are faint so overlapping ones stay
 LEGEND = (("push_to_goal", "push"), ("approach_object", "approach / circle"),
           ("random_walk", "avoid / walk"))
 MACRO_BLOCK = 16  # video codecs want frame sides that are multiples of this
+MAX_WIDTH_PX = 4096  # --width of one arena
+# Host memory one rendered trial takes: its recorded frames (robot poses and behaviours every
+# --every control steps of a 600 s trial) and its tile of the frame being drawn. [assumed]
+RENDER_TRIAL_BYTES = 16 << 20
 
 
 def behaviour_colour(index: int) -> tuple[int, int, int]:
@@ -403,20 +407,23 @@ def write_video(frames: Iterable[np.ndarray], path: Path, fps: float) -> Path:
   Frames are consumed one at a time for an MP4; a GIF (Pillow) holds every frame until written,
   so it suits short clips.
   """
+  from mjx_swarm import store
   path = Path(path)
   path.parent.mkdir(parents=True, exist_ok=True)
   frames = iter(frames)
-  if path.suffix.lower() == ".gif":
-    first = Image.fromarray(next(frames))
-    first.save(path, save_all=True, append_images=(Image.fromarray(f) for f in frames),
-               duration=round(1000 / fps), loop=0, optimize=False)
-    return path
-  import imageio.v2 as iio
+  with store.atomic(path) as tmp:  # a video cut short by an error or Ctrl-C is not left behind
+    if path.suffix.lower() == ".gif":
+      first = Image.fromarray(next(frames))
+      first.save(tmp, save_all=True, append_images=(Image.fromarray(f) for f in frames),
+                 duration=round(1000 / fps), loop=0, optimize=False)
+      return path
+    import imageio.v2 as iio
 
-  with warnings.catch_warnings():
-    # imageio-ffmpeg starts ffmpeg with fork + exec, which JAX warns about; exec follows at once.
-    warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
-    _write_mp4(iio, frames, path, fps)
+    with warnings.catch_warnings():
+      # imageio-ffmpeg starts ffmpeg with fork + exec, which JAX warns about; exec follows.
+      warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called",
+                              category=RuntimeWarning)
+      _write_mp4(iio, frames, tmp, fps)
   return path
 
 
@@ -589,10 +596,20 @@ def cmd_render(args) -> int:
   else:
     n = args.trials if args.trials is not None else 1
     rows, cols = grid_shape(max(n, 1))
+  from mjx_swarm import store
   if n < 1 or rows < 1 or cols < 1:
     raise config.ScenarioError(f"--trials/--grid: need at least one trial, got {n}")
-  if args.every < 1 or args.fps <= 0:
-    raise config.ScenarioError("--every must be >= 1 and --fps > 0")
+  config.check_count("--trials/--grid", n, bytes_each=RENDER_TRIAL_BYTES)
+  if args.every < 1 or not (0 < args.fps <= 1000):
+    raise config.ScenarioError("--every must be >= 1 and --fps in (0, 1000]")
+  if args.width is not None:
+    config.check_int("--width", args.width, 16, MAX_WIDTH_PX)
+  if not 0 <= args.hold <= 3600:
+    raise config.ScenarioError(f"--hold: 0 to 3600 s, got {args.hold}")
+  config.check_seed("--seed", args.seed)
+  config.check_int("--point", args.point, 0)
+  config.check_int("--trial", args.trial, 0)
+  store.check_writable(args.out)
   trials = list(range(args.trial, args.trial + n))
   if args.results is not None:
     given = _scenario_options_given(args) + (["--scenario"] if args.scenario else [])
@@ -608,6 +625,12 @@ def cmd_render(args) -> int:
       return 2
   else:
     job = job_from_scenario(cli.scenario_from_args(args), args.seed, args.point, trials)
+  with store.open_folder(args.out, "render"):
+    return _render(args, job, n, rows, cols, trials)
+
+
+def _render(args, job: Job, n: int, rows: int, cols: int, trials: list[int]) -> int:
+  from mjx_swarm import store
   width = args.width or (640 if n == 1 else max(240, 1280 // cols // 16 * 16))
   hold = round(args.hold * args.fps)
   result = simulate(job, args.every)
@@ -624,7 +647,8 @@ def cmd_render(args) -> int:
   stem = f"render_p{args.point}_t{trials[0]}" + (f"-{trials[-1]}" if n > 1 else "")
   path = write_video(frames, args.out / (stem + (".gif" if args.gif else ".mp4")), args.fps)
   still = args.out / (stem + ".png")
-  Image.fromarray(seen["last"]).save(still, optimize=True)
+  with store.atomic(still) as tmp:
+    Image.fromarray(seen["last"]).save(tmp, optimize=True)
   for a, label in enumerate(job.labels):
     r = results_row(result.table, a)
     print(f"{label}: {' | '.join(results_lines(r))}")

@@ -99,6 +99,7 @@ folder every host can read if resume is wanted). The multi-host path has not bee
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime
 import hashlib
@@ -119,7 +120,7 @@ import jax
 import numpy as np
 import pandas as pd
 
-from mjx_swarm import api, config, rollout, scene
+from mjx_swarm import api, config, rollout, scene, store
 from mjx_swarm import params as params_lib
 
 TOP_KEYS = ("name", "description", "seed", "trials", "backend", "trajectory_trials",
@@ -188,7 +189,8 @@ class Sweep:
     return _hash(self.resolved(backend))
 
   def with_trials(self, trials: int) -> Sweep:
-    _check_int("--trials", trials, 1)
+    _checked(config.check_count, "--trials", trials)
+    _check_size(len(self.points), trials)
     return dataclasses.replace(self, trials=int(trials))
 
   def point(self, point_id: int) -> Point:
@@ -220,6 +222,27 @@ def _check_int(where: str, v, lo: int) -> int:
   if v < lo:
     raise SweepError(f"{where}: must be at least {lo}, got {v}")
   return v
+
+
+def _checked(check, where: str, value):
+  """``check(where, value)`` (a ``config`` check), its error raised as a ``SweepError``."""
+  try:
+    return check(where, value)
+  except SweepError:
+    raise
+  except config.ScenarioError as e:
+    raise SweepError(str(e)) from None
+
+
+def _check_size(n_points: int, trials: int) -> None:
+  """Points x trials rows must fit host memory (checked before the points are built)."""
+  each = config.TRIAL_HOST_BYTES
+  limit = config.max_count(each)
+  if n_points * trials > limit:
+    raise SweepError(
+        f"trials: {n_points} point(s) x {trials} trials = {n_points * trials} rows need about "
+        f"{config._bytes(n_points * trials * each)} of host memory ({config._bytes(each)} "
+        f"each); at most {limit} rows fit in half the available memory")
 
 
 def _check_variable(where: str, name: str, value):
@@ -294,10 +317,8 @@ def parse(data: dict, *, name: str = "sweep", source: str = "") -> Sweep:
     if key not in data:
       raise SweepError(f"{key}: missing; a sweep file needs an integer {key} "
                        f"(e.g. {key} = {0 if key == 'seed' else 100})")
-  seed = _check_int("seed", data["seed"], 0)
-  if seed >= 2**63:
-    raise SweepError(f"seed: must be below 2**63, got {seed}")
-  trials = _check_int("trials", data["trials"], 1)
+  seed = _checked(config.check_seed, "seed", data["seed"])
+  trials = _checked(config.check_count, "trials", data["trials"])
   backend = data.get("backend", "auto")
   if backend not in config.BACKENDS:
     raise SweepError(f"backend: {backend!r} is not one of {list(config.BACKENDS)}")
@@ -333,6 +354,7 @@ def parse(data: dict, *, name: str = "sweep", source: str = "") -> Sweep:
       raise SweepError(f"points[{i}].{both[0]}: is also an axis; a variable is either an axis "
                        "or set per point, not both")
     point_entries.append(vals)
+  _check_size(max(1, len(point_entries)) * math.prod(len(v) for v in axes.values()), trials)
   grid = [dict(zip(axes, combo, strict=True)) for combo in itertools.product(*axes.values())]
   points = []
   for entry in point_entries or [{}]:
@@ -344,6 +366,7 @@ def parse(data: dict, *, name: str = "sweep", source: str = "") -> Sweep:
       except config.ScenarioError as e:
         raise SweepError(f"point {pid} ({_describe(values)}): {e}") from e
       points.append(Point(point_id=pid, values=values, scenario=s))
+  _check_size(len(points), trials)
   return Sweep(name=name, seed=seed, trials=trials, backend=backend, base=base, axes=axes,
                point_entries=tuple(point_entries), trajectory_trials=traj_trials,
                trajectory_every_s=float(every), points=tuple(points), source=source,
@@ -352,16 +375,8 @@ def parse(data: dict, *, name: str = "sweep", source: str = "") -> Sweep:
 
 def load(path: str | Path, *, trials: int | None = None) -> Sweep:
   """Reads, resolves and validates a sweep file; ``trials`` overrides its trials per point."""
-  import tomllib
   path = Path(path)
-  try:
-    text = path.read_text()
-  except OSError as e:
-    raise SweepError(f"{path}: cannot read the sweep file ({e.strerror})") from e
-  try:
-    data = tomllib.loads(text)
-  except tomllib.TOMLDecodeError as e:
-    raise SweepError(f"{path}: not valid TOML: {e}") from e
+  data = _checked(config.read_toml, path, "sweep file")
   sweep = parse(data, name=path.stem, source=str(path))
   return sweep.with_trials(trials) if trials is not None else sweep
 
@@ -507,15 +522,12 @@ def enable_compilation_cache() -> str | None:
 
 
 def _atomic_parquet(df: pd.DataFrame, path: Path) -> None:
-  tmp = path.with_name(path.name + ".tmp")
-  df.to_parquet(tmp, index=False)
-  os.replace(tmp, path)
+  with store.atomic(path) as tmp:
+    df.to_parquet(tmp, index=False)
 
 
 def _atomic_text(text: str, path: Path) -> None:
-  tmp = path.with_name(path.name + ".tmp")
-  tmp.write_text(text)
-  os.replace(tmp, path)
+  store.write_text(path, text)
 
 
 def _write_part(out: Path, seq: int, trials: pd.DataFrame, traj: pd.DataFrame | None) -> Path:
@@ -752,28 +764,40 @@ def _is_main_process() -> bool:
   return jax.process_index() == 0
 
 
-LOCK = ".lock"
+LOCK = store.LOCK
+
+
+def check_run(sweep: Sweep, *, force: bool = False, restart: bool = False,
+              chunk: int | None = None, concurrent: int = 1,
+              points: Sequence[int] | None = None, **_kw) -> list[int]:
+  """Checks a sweep command's options (before any folder or lock is created); returns the
+  selected point ids."""
+  if force and restart:
+    raise SweepError("--force and --restart: give one of them, not both")
+  if chunk is not None:
+    _checked(config.check_count, "--chunk", chunk)
+  _checked(lambda w, v: config.check_int(w, v, 1, max(1, os.cpu_count() or 1) * 64),
+           "--concurrent", concurrent)
+  return select_points(sweep, points)
 
 
 def run_sweep(sweep: Sweep, out: str | Path, **kw) -> SweepRun:
-  """``_run_sweep`` holding an exclusive lock on ``out``: two sweeps writing one results folder
-  would interleave their parts and state, so a second one is refused. The operating system
-  drops the lock when the process ends, however it ends (Ctrl-C, kill -9)."""
-  import fcntl
+  """``_run_sweep`` as the one owner of ``out`` (``store.open_folder``): the options are checked
+  first, then the folder is created, locked and claimed (two sweeps writing one results folder
+  would interleave their parts and state, so a second one is refused, as is a folder holding
+  another kind of result). The operating system drops the lock when the process ends, however
+  it ends (Ctrl-C, kill -9)."""
   out = Path(out)
+  check_run(sweep, **kw)
   if not _is_main_process():
     return _run_sweep(sweep, out, **kw)
-  out.mkdir(parents=True, exist_ok=True)
-  with open(out / LOCK, "a+") as f:
+  force = kw.get("force", False) or kw.get("restart", False)
+  with contextlib.ExitStack() as stack:
     try:
-      fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-      raise SweepError(f"--out: {out} is in use by another running sweep (it holds {out / LOCK}); "
-                       "wait for it to finish or choose another --out") from None
-    try:
-      return _run_sweep(sweep, out, **kw)
-    finally:
-      fcntl.flock(f, fcntl.LOCK_UN)
+      stack.enter_context(store.open_folder(out, "sweep", force=force))
+    except store.OutputError as e:
+      raise SweepError(str(e)) from None
+    return _run_sweep(sweep, out, **kw)
 
 
 def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv: bool = False,
@@ -804,12 +828,8 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
   """
   t0 = time.perf_counter()
   log = log or (lambda _m: None)
-  if force and restart:
-    raise SweepError("--force and --restart: give one of them, not both")
-  if chunk is not None:
-    _check_int("--chunk", chunk, 1)
-  _check_int("--concurrent", concurrent, 1)
-  selected = select_points(sweep, points)
+  selected = check_run(sweep, force=force, restart=restart, chunk=chunk, concurrent=concurrent,
+                       points=points)
   backend = rollout.resolve_backend(sweep.backend if backend is None else backend)
   out = Path(out)
   resolved = sweep.resolved(backend)
@@ -919,10 +939,8 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
     with lock:
       if writer:
         path = out / PARTS / f"inflight-{seq:06d}.npz"
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as fh:
+        with store.atomic(path) as tmp, open(tmp, "wb") as fh:
           np.savez(fh, **meta, **arrays)
-        os.replace(tmp, path)
         log(f"{sweep.name}: {len(jobs)} trials in flight saved to {path.name}")
       seq += 1
 
@@ -1033,9 +1051,8 @@ def _finish(sweep, out, backend, fp, resolved, sessions, csv, ran, reused, wall_
   table = out / ("trials.csv" if csv else "trials.parquet")
   other = out / ("trials.parquet" if csv else "trials.csv")
   if csv:
-    tmp = table.with_name(table.name + ".tmp")
-    trials.to_csv(tmp, index=False)
-    os.replace(tmp, table)
+    with store.atomic(table) as tmp:
+      trials.to_csv(tmp, index=False)
   else:
     _atomic_parquet(trials, table)
   other.unlink(missing_ok=True)  # a stale table of the other format would be read first
