@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from typing import Any
 
 import numpy as np
@@ -51,8 +52,11 @@ def _var(default, unit: str, lo=None, hi=None, doc: str = "", source: str = "[as
 def _points(value, name: str = "goal_waypoints") -> tuple:
   """Canonical hashable form of a list of (x, y) points; ScenarioError naming ``name``."""
   try:
+    if isinstance(value, (str, bytes)) or any(
+        isinstance(c, (bool, str, bytes)) or not math.isfinite(float(c)) for v in value for c in v):
+      raise TypeError(name)
     pts = tuple(tuple(float(c) for c in v) for v in value)
-  except (TypeError, ValueError) as e:
+  except (TypeError, ValueError, OverflowError) as e:
     raise ScenarioError(f"{name}: expected a list of [x, y] number pairs, got {value!r}") from e
   if any(len(v) != 2 for v in pts):
     raise ScenarioError(f"{name}: expected a list of [x, y] number pairs, got {value!r}")
@@ -212,8 +216,8 @@ class Scenario:
 
   def __post_init__(self):
     if self.object_vertices is not None:  # canonical hashable form
-      verts = tuple(tuple(float(c) for c in v) for v in self.object_vertices)
-      object.__setattr__(self, "object_vertices", verts)
+      object.__setattr__(self, "object_vertices", _points(self.object_vertices,
+                                                          "object_vertices"))
     if self.goal_waypoints is not None:
       object.__setattr__(self, "goal_waypoints", _points(self.goal_waypoints))
     try:
@@ -323,21 +327,140 @@ class ScenarioError(ValueError):
 
 
 def _coerce(name: str, value):
-  f = FIELDS[name]
-  t = _type_name(f)
-  if t == "int":
-    if isinstance(value, bool) or not float(value).is_integer():
-      raise ScenarioError(f"{name}: expected an integer, got {value!r}")
+  """The value as the field's declared type (an integral float becomes an int); a value of
+  another type is left for ``validate`` to name."""
+  t = _type_name(FIELDS[name])
+  if t == "int" and isinstance(value, float) and math.isfinite(value) and value.is_integer():
     return int(value)
-  if t == "float":
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-      raise ScenarioError(f"{name}: expected a number, got {value!r}")
+  if t == "float" and isinstance(value, int) and not isinstance(value, bool):
     return float(value)
-  if t == "bool":
-    if not isinstance(value, bool):
-      raise ScenarioError(f"{name}: expected true or false, got {value!r}")
-    return value
   return value
+
+
+def check_type(name: str, value) -> None:
+  """Raises ``ScenarioError`` naming the field unless ``value`` has its declared type."""
+  f = FIELDS[name]
+  t, m = _type_name(f), f.metadata
+  rng = f" in [{m['lo']}, {m['hi']}]" if m["lo"] is not None else ""
+  if t == "int" and (isinstance(value, bool) or not isinstance(value, (int, np.integer))):
+    raise ScenarioError(f"{name}: expected an integer{rng}, got {_shown(value)}")
+  if t == "float" and (isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
+                                                                         np.floating))):
+    raise ScenarioError(f"{name}: expected a number{rng}, got {_shown(value)}")
+  if t == "bool" and not isinstance(value, (bool, np.bool_)):
+    raise ScenarioError(f"{name}: expected true or false, got {_shown(value)}")
+  if t == "str" and not isinstance(value, str):
+    raise ScenarioError(f"{name}: expected a string, one of {list(m['choices'])}, got "
+                        f"{_shown(value)}")
+
+
+def _shown(value) -> str:
+  text = repr(value)
+  return text if len(text) <= 60 else text[:57] + "..."
+
+
+# --- inputs other than scenario fields: seeds, counts, files ---------------------------------
+
+SEED_MAX = 2**63 - 1  # trial seeds are derived from (seed, point, trial) as int64
+MEMORY_FRACTION = 0.5  # share of available host memory that counts may plan to use
+# Host memory one trial takes through a run or sweep: its Scenario, seed, metric row and row of
+# the trials table (about 6 KiB measured with pandas' deep memory_usage for the default
+# scenario), with room for the copies made on the way. [assumed] margin.
+TRIAL_HOST_BYTES = 64 << 10
+
+
+def check_int(where: str, value, lo: int, hi: int | None = None) -> int:
+  """``value`` as an int in [lo, hi]; else ``ScenarioError`` naming ``where``."""
+  if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+    raise ScenarioError(f"{where}: expected an integer >= {lo}, got {_shown(value)}")
+  if value < lo or (hi is not None and value > hi):
+    top = f" and at most {hi}" if hi is not None else ""
+    raise ScenarioError(f"{where}: must be at least {lo}{top}, got {value}")
+  return int(value)
+
+
+def check_seed(where: str, value) -> int:
+  return check_int(where, value, 0, SEED_MAX)
+
+
+def available_bytes() -> int:
+  """Host memory [bytes] available now (MemAvailable), else the physical memory."""
+  try:
+    for line in open("/proc/meminfo").read().splitlines():
+      if line.startswith("MemAvailable:"):
+        return int(line.split()[1]) * 1024
+  except OSError:
+    pass
+  try:
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+  except (ValueError, OSError, AttributeError):
+    return 8 << 30
+
+
+def _bytes(n: float) -> str:
+  for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+    if n < 1024 or unit == "PiB":
+      return f"{n:.3g} {unit}"
+    n /= 1024
+  return f"{n:.3g} PiB"
+
+
+def max_count(bytes_each: int) -> int:
+  """How many items of ``bytes_each`` fit in MEMORY_FRACTION of the available host memory."""
+  return max(1, int(MEMORY_FRACTION * available_bytes()) // max(1, int(bytes_each)))
+
+
+def check_count(where: str, value, *, bytes_each: int = TRIAL_HOST_BYTES, lo: int = 1,
+                what: str = "trials") -> int:
+  """``value`` as an int from ``lo`` up to what memory allows, checked before anything is built:
+  ``bytes_each`` per item, against half the available host memory (said in the error)."""
+  value = check_int(where, value, lo)
+  limit = max_count(bytes_each)
+  if value > limit:
+    room = _bytes(MEMORY_FRACTION * available_bytes())
+    raise ScenarioError(
+        f"{where}: {value} {what} need about {_bytes(value * bytes_each)} of host memory "
+        f"({_bytes(bytes_each)} each); at most {limit} fit in {room} (half the available "
+        "memory)")
+  return value
+
+
+def read_toml(path, what: str = "file") -> dict:
+  """A TOML file as a dict; ``ScenarioError`` (one line naming the file and, for a duplicated or
+  malformed key, the key) if it cannot be read or parsed."""
+  import re
+  import tomllib
+  from pathlib import Path
+  path = Path(path)
+  try:
+    text = path.read_bytes().decode("utf-8")
+  except IsADirectoryError:
+    raise ScenarioError(f"{path}: cannot read the {what}: it is a folder") from None
+  except FileNotFoundError:
+    raise ScenarioError(f"{path}: cannot read the {what}: no such file") from None
+  except OSError as e:
+    raise ScenarioError(f"{path}: cannot read the {what} ({e.strerror})") from None
+  except UnicodeDecodeError as e:
+    raise ScenarioError(f"{path}: the {what} is not UTF-8 text (byte {e.start}); a TOML file is "
+                        "expected") from None
+  if "\x00" in text:
+    raise ScenarioError(f"{path}: the {what} is binary (it holds NUL bytes); a TOML file is "
+                        "expected")
+  try:
+    return tomllib.loads(text)
+  except tomllib.TOMLDecodeError as e:
+    msg = str(e)
+    m = re.search(r"at line (\d+)", msg)
+    key = ""
+    if m:
+      line = text.splitlines()[int(m.group(1)) - 1] if int(m.group(1)) <= len(
+          text.splitlines()) else ""
+      k = re.match(r"\s*\[*\s*([A-Za-z0-9_.\-\"']+)", line)
+      if k:
+        key = k.group(1).strip("\"'") + ": "
+    if "overwrite" in msg or "twice" in msg:
+      msg = f"given twice ({msg})"
+    raise ScenarioError(f"{path}: {key}not valid TOML: {msg}") from None
 
 
 def make(**values) -> Scenario:
@@ -345,7 +468,10 @@ def make(**values) -> Scenario:
   unknown = sorted(set(values) - set(FIELDS))
   if unknown:
     raise ScenarioError(f"unknown scenario variable(s) {unknown}; allowed: {sorted(FIELDS)}")
-  scenario = Scenario(**{k: _coerce(k, v) for k, v in values.items()})
+  values = {k: _coerce(k, v) for k, v in values.items()}
+  for k, v in values.items():  # before Scenario(), whose __post_init__ reads geometry
+    check_type(k, v)
+  scenario = Scenario(**values)
   validate(scenario)
   return scenario
 
@@ -354,6 +480,7 @@ def validate(s: Scenario) -> None:
   """Raises ``ScenarioError`` naming the field and what is allowed, before any compile."""
   for f in dataclasses.fields(s):
     m, v = f.metadata, getattr(s, f.name)
+    check_type(f.name, v)
     if m["choices"] is not None and v not in m["choices"]:
       raise ScenarioError(f"{f.name}: {v!r} is not one of {list(m['choices'])}")
     if isinstance(v, (int, float)) and not isinstance(v, bool):
