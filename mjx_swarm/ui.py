@@ -2,16 +2,22 @@
 
 Starlette serves the page (``ui_static/``: plain HTML + JS, no build step) and a WebSocket. The
 simulation runs in this process on the CPU engine (``rollout.MujocoStepper``), stepped in a
-worker thread (``asyncio.to_thread``), and each state is sent to the page as a JSON message;
-the page draws it on a canvas as ``mjx-swarm render`` does.
+worker thread (at most one frame's time per call, so stop and reset take effect at once), and
+each state is sent to the page as a JSON message; the page draws it on a canvas as
+``mjx-swarm render`` does.
+
+Every message gets a reply. One that is not a JSON object (a list, ``NaN``, a binary frame), or
+that holds a bad value (``Infinity``, a list for a number, a speed above ``MAX_SPEED``), is
+answered by ``invalid`` with the error naming the field.
 
 WebSocket messages (JSON objects, ``type`` names the message):
 
 page -> server
   validate {values}            check the form with ``config.make``; answered by ``validation``
   start {values, arenas, seed, speed}
-  pause / resume / reset
-  speed {value}                simulated seconds per real second; 0 = as fast as possible
+  pause / resume / reset / stop answered by status
+  speed {value}                simulated seconds per real second, 0 to MAX_SPEED; 0 = as fast
+                               as possible; answered by speed {value}
 server -> page
   validation {errors: {field: message}, error}   (``error``: a message naming no field)
   invalid {errors, error}      the start was refused: the form has a bad value
@@ -34,6 +40,7 @@ import json
 import math
 import re
 import sys
+import threading
 import time
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -50,6 +57,10 @@ from mjx_swarm import config
 STATIC = Path(__file__).resolve().parent / "ui_static"
 MAX_ARENAS = 9
 FRAME_S = 0.05  # target time between frames sent to the page (20 per second)
+# Simulated seconds per real second. The worker never runs longer than one frame per call
+# whatever the speed (``_advance``); this bound keeps the number a page can ask for meaningful.
+MAX_SPEED = 1e4
+MAX_MESSAGE_CHARS = 1 << 20  # a form is a few kB
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
 # Form sections: a section starts at its first field and runs until the next one.
 GROUP_STARTS = {"n_robots": "robots", "camera_range_m": "sensing",
@@ -153,6 +164,8 @@ def parse_values(raw: dict) -> dict:
     raise config.ScenarioError("values: expected an object of scenario variables")
   out = {}
   for name, v in raw.items():
+    if isinstance(v, NonFinite):
+      raise config.ScenarioError(f"{name}: must be finite, got {v!r}")
     f = config.FIELDS.get(name)
     if f is None:
       out[name] = v  # config.make names the unknown variable
@@ -193,8 +206,51 @@ def check(raw: dict) -> tuple[config.Scenario | None, dict, str | None]:
     msg = str(e)
     field = field_of_message(msg)
     return None, ({field: msg} if field else {}), (None if field else msg)
-  except (TypeError, ValueError) as e:
-    return None, {}, f"bad values: {e}"
+
+
+class NonFinite:
+  """What a JSON ``NaN``, ``Infinity`` or ``-Infinity`` parses to, so that the field holding it
+  is named in the error (``json.loads`` would otherwise give a float that passes as a number)."""
+
+  def __init__(self, text: str):
+    self.text = text
+
+  def __repr__(self) -> str:
+    return self.text
+
+
+def parse_message(text) -> dict:
+  """A page message as a dict; ``config.ScenarioError`` for anything that is not a JSON object."""
+  if not isinstance(text, str):
+    raise config.ScenarioError("message: expected JSON text, got a binary frame")
+  if len(text) > MAX_MESSAGE_CHARS:
+    raise config.ScenarioError(f"message: longer than {MAX_MESSAGE_CHARS} characters")
+  try:
+    msg = json.loads(text, parse_constant=NonFinite)
+  except (json.JSONDecodeError, RecursionError) as e:
+    raise config.ScenarioError(f"message: not valid JSON ({getattr(e, 'msg', e)})") from None
+  if not isinstance(msg, dict):
+    got = repr(msg) if isinstance(msg, NonFinite) else type(msg).__name__
+    raise config.ScenarioError(f"message: expected a JSON object, got {got}")
+  return msg
+
+
+def check_number(where: str, v, lo: float, hi: float, integer: bool = False):
+  """A start/speed number from the page (a number or numeric string) in [lo, hi]."""
+  kind = "an integer" if integer else "a number"
+  lo, hi = (int(lo), int(hi)) if integer else (lo, hi)
+  if isinstance(v, str):
+    try:
+      v = float(v) if v.strip() else v
+    except ValueError:
+      pass
+  if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+    raise config.ScenarioError(f"{where}: expected {kind} from {lo} to {hi}, got {v!r}")
+  if integer and not float(v).is_integer():
+    raise config.ScenarioError(f"{where}: expected {kind} from {lo} to {hi}, got {v!r}")
+  if not lo <= v <= hi:
+    raise config.ScenarioError(f"{where}: {v!r} is outside {lo} to {hi}")
+  return int(v) if integer else float(v)
 
 
 # --- simulation session -----------------------------------------------------------------------
@@ -256,6 +312,8 @@ class Session:
     self.running = asyncio.Event()
     self.speed = 10.0
     self.lock = asyncio.Lock()  # one sender at a time
+    self.halt = threading.Event()  # set: the worker thread returns at its next control step
+    self.worker: asyncio.Future | None = None  # the worker thread's call in progress
 
   async def send(self, msg: dict) -> None:
     async with self.lock:
@@ -264,7 +322,21 @@ class Session:
   async def status(self, state: str, message: str = "") -> None:
     await self.send(dict(type="status", state=state, message=message))
 
+  async def invalid(self, e: config.ScenarioError) -> None:
+    """The reply to a message that is refused: the error, with its field where it names one."""
+    msg = str(e)
+    field = field_of_message(msg)
+    await self.send(dict(type="invalid", errors={field: msg} if field else {}, error=msg))
+
+  def state(self) -> str:
+    if self.task is None:
+      return "idle"
+    if self.task.done():
+      return "finished"
+    return "running" if self.running.is_set() else "paused"
+
   async def handle(self, msg: dict) -> None:
+    """Answers one message; every message gets at least one reply."""
     kind = msg.get("type")
     if kind == "validate":
       _, errors, error = check(msg.get("values", {}))
@@ -274,38 +346,48 @@ class Session:
     elif kind == "pause":
       if self.task and not self.task.done():
         self.running.clear()
-        await self.status("paused")
+      await self.status(self.state())
     elif kind == "resume":
       if self.task and not self.task.done():
         self.running.set()
-        await self.status("running")
-    elif kind == "reset":
+      await self.status(self.state())
+    elif kind in ("reset", "stop"):
       await self.stop()
-      await self.status("idle", "reset")
+      await self.status("idle", kind)
     elif kind == "speed":
-      self.speed = _speed(msg.get("value"))
+      try:
+        self.speed = check_number("speed", msg.get("value"), 0, MAX_SPEED)
+      except config.ScenarioError as e:
+        await self.invalid(e)
+        return
+      await self.send(dict(type="speed", value=self.speed))
     else:
       await self.status("error", f"unknown message type {kind!r}")
 
   async def start(self, msg: dict) -> None:
     scenario, errors, error = check(msg.get("values", {}))
     try:
-      n = int(msg.get("arenas", 1))
-      seed = int(msg.get("seed", 0))
-    except (TypeError, ValueError):
-      n, seed, error = 0, 0, "arenas and seed must be integers"
-    if scenario is not None and not 1 <= n <= MAX_ARENAS:
-      error = f"arenas: 1 to {MAX_ARENAS}, got {n}"
+      n = check_number("arenas", msg.get("arenas", 1), 1, MAX_ARENAS, integer=True)
+      seed = check_number("seed", msg.get("seed", 0), 0, config.SEED_MAX, integer=True)
+      speed = check_number("speed", msg.get("speed", self.speed), 0, MAX_SPEED)
+    except config.ScenarioError as e:
+      error = str(e)
+      errors = {**errors, field_of_message(error) or error.split(":")[0]: error}
     if scenario is None or error:
       await self.send(dict(type="invalid", errors=errors, error=error))
       await self.status("idle", "not started: fix the highlighted values")
       return
     await self.stop()
-    self.speed = _speed(msg.get("speed", self.speed))
+    self.speed = speed
     self.running.set()
-    self.task = asyncio.create_task(self.simulate(scenario, n, seed))
+    self.halt = threading.Event()
+    self.task = asyncio.create_task(self.simulate(scenario, n, seed, self.halt))
 
   async def stop(self) -> None:
+    """Stops the batch: the worker thread sees ``halt`` at its next control step and returns,
+    and this waits for it, so no thread is left stepping after a reset."""
+    self.halt.set()
+    self.running.set()  # a paused batch wakes to see the halt
     if self.task and not self.task.done():
       self.task.cancel()
       try:
@@ -314,15 +396,23 @@ class Session:
         pass
       except Exception:  # noqa: BLE001 - already reported to the page by simulate
         pass
-    self.task = None
+    worker, self.worker, self.task = self.worker, None, None
+    if worker is not None and not worker.done():
+      await asyncio.wait([worker])
 
-  async def simulate(self, s: config.Scenario, n: int, seed: int) -> None:
+  async def work(self, fn, *args):
+    """``fn(*args)`` in a worker thread, remembered so that ``stop`` can wait for it."""
+    self.worker = asyncio.get_running_loop().run_in_executor(None, fn, *args)
+    return await asyncio.shield(self.worker)
+
+  async def simulate(self, s: config.Scenario, n: int, seed: int,
+                     halt: threading.Event) -> None:
     from mjx_swarm import metrics, rollout
     try:
       await self.status("compiling", "building the arenas and compiling the controller")
       seeds = [rollout.trial_seed(seed, 0, t) for t in range(n)]
-      prep = await asyncio.to_thread(rollout.prepare, [s] * n, seeds)
-      st = await asyncio.to_thread(rollout.MujocoStepper, prep)
+      prep = await self.work(rollout.prepare, [s] * n, seeds)
+      st = await self.work(rollout.MujocoStepper, prep)
       rows = math.ceil(n / math.ceil(math.sqrt(n)))
       await self.send(dict(type="scene", arenas=[geometry_of(s)] * n, rows=rows,
                            cols=math.ceil(n / rows), seeds=seeds))
@@ -334,12 +424,15 @@ class Session:
         if not self.running.is_set():
           await self.running.wait()
         t0 = time.perf_counter()
+        if halt.is_set():
+          return
         if self.speed > 0:
           owed += self.speed * FRAME_S / dt
-          k, owed = int(owed), owed - int(owed)
-          finished = await asyncio.to_thread(_advance, st, k, None)
+          k = int(owed)
         else:
-          finished = await asyncio.to_thread(_advance, st, 10**9, t0 + FRAME_S)
+          k = 10**9
+        finished, taken = await self.work(_advance, st, k, t0 + FRAME_S, halt)
+        owed = max(0.0, owed - taken) if self.speed > 0 and taken == k else 0.0
         frame = st.frame()
         await self.send(frame_message(frame, s.n_robots, dt))
         done = tuple(bool(d) for d in frame["done"])
@@ -362,22 +455,16 @@ class Session:
       raise
 
 
-def _speed(v) -> float:
-  try:
-    v = float(v)
-  except (TypeError, ValueError):
-    return 10.0
-  return v if math.isfinite(v) and v > 0 else 0.0
-
-
-def _advance(st, k: int, until: float | None) -> bool:
-  """Up to ``k`` control steps (or until wall time ``until``); whether every arena finished."""
-  for _ in range(k):
+def _advance(st, k: int, until: float, halt: threading.Event | None = None) -> tuple[bool, int]:
+  """Up to ``k`` control steps, stopping at wall time ``until`` or when ``halt`` is set, so one
+  call never outlasts a frame by more than a control step whatever the speed. Returns (whether
+  every arena finished, steps taken)."""
+  for i in range(k):
     if st.advance():
-      return True
-    if until is not None and time.perf_counter() >= until:
-      break
-  return bool(st.done.all())
+      return True, i + 1
+    if time.perf_counter() >= until or (halt is not None and halt.is_set()):
+      return bool(st.done.all()), i + 1
+  return bool(st.done.all()), k
 
 
 # --- app --------------------------------------------------------------------------------------
@@ -403,13 +490,19 @@ async def ws_endpoint(ws: WebSocket):
   try:
     await session.status("idle")
     while True:
+      frame = await ws.receive()
+      if frame["type"] == "websocket.disconnect":
+        break
       try:
-        msg = json.loads(await ws.receive_text())
-      except json.JSONDecodeError:
-        await session.status("error", "messages must be JSON objects")
+        msg = parse_message(frame.get("text") if frame.get("text") is not None
+                            else frame.get("bytes"))
+      except config.ScenarioError as e:
+        await session.invalid(e)
         continue
-      if isinstance(msg, dict):
+      try:
         await session.handle(msg)
+      except config.ScenarioError as e:
+        await session.invalid(e)
   except WebSocketDisconnect:
     pass
   finally:
