@@ -27,15 +27,19 @@ def default_arenas(backend: str = "auto") -> int:
   return max(4, 4 * (os.cpu_count() or 1))
 
 
-def check_batch(scenario: config.Scenario, n, where: str = "--arenas") -> int:
-  """``n`` as a batch size of ``scenario`` that fits host memory: each arena holds its C engine
-  state (``MjModel.narena + nbuffer``, the mujoco engine's, a bound on MJX's host copies) and
-  one trial's rows (``config.TRIAL_HOST_BYTES``). Checked before anything is compiled."""
+def check_batch(scenario: config.Scenario, n, where: str = "--arenas",
+                backend: str = "auto") -> int:
+  """``n`` as a batch size of ``scenario`` that fits host memory, checked before anything is
+  compiled: each arena holds one trial's rows (``config.TRIAL_HOST_BYTES``) and, on the C
+  engine, which steps the whole batch at once, its ``MjData`` (``MjModel.narena + nbuffer``).
+  MJX arenas live in device memory; a batch too large for it fails as one line."""
   from mjx_swarm import scene
   config.check_int(where, n, 1)
-  model = scene.build_model(scenario, max(1, scenario.n_robots))
-  return config.check_count(where, n, bytes_each=config.TRIAL_HOST_BYTES + int(
-      model.narena + model.nbuffer), what="arenas")
+  each = config.TRIAL_HOST_BYTES
+  if rollout.resolve_backend(backend) == "mujoco":
+    model = scene.build_model(scenario, max(1, scenario.n_robots))
+    each += int(model.narena + model.nbuffer)
+  return config.check_count(where, n, bytes_each=each, what="arenas")
 
 
 def trials_frame(scenarios: Sequence[config.Scenario], point_ids: Sequence[int],
@@ -91,7 +95,7 @@ def run(scenario: config.Scenario | None = None, *, n_arenas: int | None = None,
     config.validate(scenario)
   config.check_seed("seed", seed)
   n = check_batch(scenario, default_arenas(backend) if n_arenas is None else n_arenas,
-                  "n_arenas")
+                  "n_arenas", backend)
   bar = progress_bar.resolve(progress, n, timeout_s=scenario.timeout_s)
   df, _ = run_trials([scenario] * n, [0] * n, list(range(n)), seed, backend=backend,
                      progress=bar)

@@ -235,6 +235,11 @@ def _unroll_choices(choice: str) -> list[bool | None]:
   return {"auto": [None], "unrolled": [True], "stock": [False], "both": [False, True]}[choice]
 
 
+# Host memory of one benchmarked arena: its start state and timing row (a case keeps no trials
+# table; MJX arenas live in device memory, and a case too large for it is reported and skipped).
+BENCH_ARENA_HOST_BYTES = 4 << 10
+
+
 def _ints(text: str) -> list[int]:
   return [int(x) for x in text.split(",") if x]
 
@@ -284,7 +289,7 @@ def cmd_bench(args) -> int:
   for n in args.robots:
     config.make(**{**kw, "n_robots": n})
   for b in [*args.batch, args.cpu_batch]:
-    config.check_count("--batch/--cpu-batch", b, bytes_each=config.TRIAL_HOST_BYTES,
+    config.check_count("--batch/--cpu-batch", b, bytes_each=BENCH_ARENA_HOST_BYTES,
                        what="arenas")
   config.check_count("--steps", args.steps, bytes_each=1, what="control steps")
   store.check_writable(args.out)

@@ -112,7 +112,7 @@ def cmd_run(args) -> int:
   scenario = scenario_from_args(args)  # every input is checked before the folder is touched
   seed = config.check_seed("--seed", args.seed)
   n = api.check_batch(scenario, api.default_arenas(args.backend) if args.arenas is None
-                      else args.arenas)
+                      else args.arenas, "--arenas", args.backend)
   store.check_writable(args.out)
   ident = run_ident(scenario, seed, n, args.backend)
   with store.open_folder(args.out, "run", ident, force=args.force):

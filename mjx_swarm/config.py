@@ -363,10 +363,10 @@ def _shown(value) -> str:
 
 SEED_MAX = 2**63 - 1  # trial seeds are derived from (seed, point, trial) as int64
 MEMORY_FRACTION = 0.5  # share of available host memory that counts may plan to use
-# Host memory one trial takes through a run or sweep: its Scenario, seed, metric row and row of
-# the trials table (about 6 KiB measured with pandas' deep memory_usage for the default
-# scenario), with room for the copies made on the way. [assumed] margin.
-TRIAL_HOST_BYTES = 64 << 10
+# Host memory one trial takes through a run or sweep: its row of the trials table (about 0.8 KiB
+# of 93 columns, measured with pandas' deep memory_usage for the default scenario), its Scenario,
+# seed and metric row, and the copies made on the way (concat, parquet). [assumed] 20x margin.
+TRIAL_HOST_BYTES = 16 << 10
 
 
 def check_int(where: str, value, lo: int, hi: int | None = None) -> int:

@@ -61,6 +61,8 @@ FRAME_S = 0.05  # target time between frames sent to the page (20 per second)
 # whatever the speed (``_advance``); this bound keeps the number a page can ask for meaningful.
 MAX_SPEED = 1e4
 MAX_MESSAGE_CHARS = 1 << 20  # a form is a few kB
+BOOL_WORDS = {"true": True, "1": True, "on": True, "yes": True, "false": False, "0": False,
+              "off": False, "no": False}  # a form's check box, as text
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
 # Form sections: a section starts at its first field and runs until the next one.
 GROUP_STARTS = {"n_robots": "robots", "camera_range_m": "sensing",
@@ -192,7 +194,10 @@ def parse_values(raw: dict) -> dict:
           raise config.ScenarioError(f"{name}: expected a number, got {v!r}") from e
       out[name] = v
     elif t == "bool" and isinstance(v, str):
-      out[name] = v.lower() in ("true", "1", "on", "yes")
+      word = v.strip().lower()
+      if word not in BOOL_WORDS:
+        raise config.ScenarioError(f"{name}: expected true or false, got {v!r}")
+      out[name] = BOOL_WORDS[word]
     else:
       out[name] = v
   return out
