@@ -27,6 +27,21 @@ def default_arenas(backend: str = "auto") -> int:
   return max(4, 4 * (os.cpu_count() or 1))
 
 
+def check_batch(scenario: config.Scenario, n, where: str = "--arenas",
+                backend: str = "auto") -> int:
+  """``n`` as a batch size of ``scenario`` that fits host memory, checked before anything is
+  compiled: each arena holds one trial's rows (``config.TRIAL_HOST_BYTES``) and, on the C
+  engine, which steps the whole batch at once, its ``MjData`` (``MjModel.narena + nbuffer``).
+  MJX arenas live in device memory; a batch too large for it fails as one line."""
+  from mjx_swarm import scene
+  config.check_int(where, n, 1)
+  each = config.TRIAL_HOST_BYTES
+  if rollout.resolve_backend(backend) == "mujoco":
+    model = scene.build_model(scenario, max(1, scenario.n_robots))
+    each += int(model.narena + model.nbuffer)
+  return config.check_count(where, n, bytes_each=each, what="arenas")
+
+
 def trials_frame(scenarios: Sequence[config.Scenario], point_ids: Sequence[int],
                  trial_ids: Sequence[int], seeds: Sequence[int],
                  result: rollout.Result) -> pd.DataFrame:
@@ -78,9 +93,9 @@ def run(scenario: config.Scenario | None = None, *, n_arenas: int | None = None,
     scenario = config.make(**{**dataclasses.asdict(scenario), **overrides})
   else:
     config.validate(scenario)
-  n = n_arenas or default_arenas(backend)
-  if n < 1:
-    raise config.ScenarioError(f"n_arenas: must be at least 1, got {n}")
+  config.check_seed("seed", seed)
+  n = check_batch(scenario, default_arenas(backend) if n_arenas is None else n_arenas,
+                  "n_arenas", backend)
   bar = progress_bar.resolve(progress, n, timeout_s=scenario.timeout_s)
   df, _ = run_trials([scenario] * n, [0] * n, list(range(n)), seed, backend=backend,
                      progress=bar)
@@ -215,11 +230,12 @@ def provenance(**extra) -> dict:
 
 def write_results(df: pd.DataFrame, out: Path, *, csv: bool = False, **prov) -> list[Path]:
   """Writes trials.parquet (or .csv) and provenance.json into ``out``; returns the paths."""
+  from mjx_swarm import store
   out.mkdir(parents=True, exist_ok=True)
   table = out / ("trials.csv" if csv else "trials.parquet")
-  tmp = table.with_suffix(table.suffix + ".tmp")
-  df.to_csv(tmp, index=False) if csv else df.to_parquet(tmp, index=False)
-  os.replace(tmp, table)
-  meta = out / "provenance.json"
-  meta.write_text(json.dumps(provenance(**prov), indent=2, default=str))
+  with store.atomic(table) as tmp:
+    df.to_csv(tmp, index=False) if csv else df.to_parquet(tmp, index=False)
+  (out / ("trials.parquet" if csv else "trials.csv")).unlink(missing_ok=True)  # stale other
+  meta = store.write_text(out / "provenance.json",
+                          json.dumps(provenance(**prov), indent=2, default=str))
   return [table, meta]

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mjx_swarm import api
+from mjx_swarm import api, store
 
 BALANCE_SLACK = 0.10  # whole groups are kept if no shard's cost exceeds the mean by more
 SHARD_RE = re.compile(r"^shard-(\d+)-of-(\d+)$")
@@ -325,12 +325,11 @@ def merge(dirs: Sequence[Path], out: Path) -> dict:
       compile_s=float(np.sum([s["compile_s"] or 0.0 for s in info])),
       sessions=sessions, shards=info, shard_commits=commits,
       merged_from=[str(f.folder) for f in shards], created=sweep_lib._now())
-  out = Path(out)
-  out.mkdir(parents=True, exist_ok=True)
-  sweep_lib._atomic_parquet(trials, out / "trials.parquet")
-  (out / "trials.csv").unlink(missing_ok=True)
-  sweep_lib._atomic_parquet(traj, out / "trajectories.parquet")
-  sweep_lib._atomic_text(json.dumps(prov, indent=2, default=str), out / "provenance.json")
+  with store.open_folder(out, "sweep") as out:  # checked, locked and claimed, as a sweep's
+    sweep_lib._atomic_parquet(trials, out / "trials.parquet")
+    (out / "trials.csv").unlink(missing_ok=True)
+    sweep_lib._atomic_parquet(traj, out / "trajectories.parquet")
+    sweep_lib._atomic_text(json.dumps(prov, indent=2, default=str), out / "provenance.json")
   return prov
 
 
@@ -351,7 +350,7 @@ def cmd_merge(args) -> int:
   import sys
   try:
     prov = merge(args.dirs, args.out)
-  except ShardError as e:
+  except (ShardError, store.OutputError) as e:
     print(f"merge: {e}", file=sys.stderr)
     return 1
   hosts = ", ".join(f"{s['index']}: {s['host']}" for s in prov["shards"])
