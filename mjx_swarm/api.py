@@ -22,7 +22,7 @@ SUMMARY_METRICS = ("time_s", "path_efficiency", "angular_error_deg")
 
 def default_arenas(backend: str = "auto") -> int:
   """A batch sized to the device: 4096 arenas on an accelerator, 4 per CPU core otherwise."""
-  if rollout.resolve_backend(backend) == "mjx" and jax.default_backend() != "cpu":
+  if rollout.resolve_backend(backend) in ("mjx", "mjx-warp") and jax.default_backend() != "cpu":
     return 4096
   return max(4, 4 * (os.cpu_count() or 1))
 
