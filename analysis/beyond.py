@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis import figures, stats
+from analysis import figures, markdown, stats
 from mjx_swarm import store
 
 FAULT_AXIS = "fault_fraction"
@@ -702,7 +702,5 @@ def sections(
 
 
 def report_table(cells: dict) -> str:
-    """`report.markdown_table` of a dict of columns (imported here: report imports this module)."""
-    from analysis import report
-
-    return report.markdown_table(pd.DataFrame(cells))
+    """`markdown.markdown_table` of a dict of columns."""
+    return markdown.markdown_table(pd.DataFrame(cells))

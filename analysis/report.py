@@ -8,6 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from analysis import beyond, fidelity, figures, io, stats
+from analysis.markdown import interval, markdown_table, num, pm
 from mjx_swarm import store
 
 UNKNOWN = "unknown"
@@ -18,60 +19,25 @@ DISS_TABLE1 = "dissertation Table I sim (§6.1)"
 MAX_POINT_ROWS = 200
 
 
-def markdown_table(table: pd.DataFrame) -> str:
-    """Format a table of strings (or anything printable) as a GitHub markdown table.
-
-    Args:
-        table: rows to show; the index is not shown.
-
-    Returns:
-        Markdown text ending in a newline.
-    """
-
-    def line(cells) -> str:
-        return "| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |"
-
-    rows = [line(table.columns), "|" + "---|" * len(table.columns)]
-    rows += [line(values) for values in table.itertuples(index=False)]
-    return "\n".join(rows) + "\n"
-
-
-def _num(x: float) -> str:
-    return "–" if pd.isna(x) else f"{x:.1f}"
-
-
-def _pm(mean: pd.Series, sd: pd.Series) -> list[str]:
-    return [
-        _num(m) if pd.isna(m) or pd.isna(s) else f"{m:.1f} ± {s:.1f}"
-        for m, s in zip(mean, sd, strict=True)
-    ]
-
-
-def _interval(low: pd.Series, high: pd.Series) -> list[str]:
-    return [
-        "–" if pd.isna(lo) else f"[{lo:.1f}, {hi:.1f}]" for lo, hi in zip(low, high, strict=True)
-    ]
-
-
 def _stat_cells(frame: pd.DataFrame, prefix: str, scale, label: str, full: bool) -> dict:
     """Display cells of the `{prefix}_{stat}` columns, times `scale`, headed by `label`."""
 
     def column(stat: str) -> pd.Series:
         return frame[f"{prefix}_{stat}"] * scale
 
-    cells = {f"{label} mean ± sd": _pm(column("mean"), column("sd"))}
+    cells = {f"{label} mean ± sd": pm(column("mean"), column("sd"))}
     if full:
-        cells[f"{label} median"] = [_num(v) for v in column("median")]
-        cells[f"{label} 95% CI"] = _interval(column("ci_low"), column("ci_high"))
+        cells[f"{label} median"] = [num(v) for v in column("median")]
+        cells[f"{label} 95% CI"] = interval(column("ci_low"), column("ci_high"))
     return cells
 
 
 def _count_cells(summary: pd.DataFrame) -> dict:
     rate = [
-        f"{_num(p)} {ci}"
+        f"{num(p)} {ci}"
         for p, ci in zip(
             summary["success_rate_mean"] * 100,
-            _interval(summary["success_rate_ci_low"] * 100, summary["success_rate_ci_high"] * 100),
+            interval(summary["success_rate_ci_low"] * 100, summary["success_rate_ci_high"] * 100),
             strict=True,
         )
     ]
@@ -124,9 +90,9 @@ def _orientation_markdown(table: pd.DataFrame | None) -> str:
         (fidelity.COMPARED_ANGLE, "Σ|Δθ| (deg, compared)"),
         (fidelity.NET_ANGLE, "|net Δθ| (deg)"),
     ):
-        cells[f"{label} mean ± sd"] = _pm(table[f"{column}_mean"], table[f"{column}_sd"])
-        cells[f"{label} median"] = [_num(v) for v in table[f"{column}_median"]]
-    cells["Chen et al. real AE (deg)"] = _pm(table["real_ae_mean"], table["real_ae_sd"])
+        cells[f"{label} mean ± sd"] = pm(table[f"{column}_mean"], table[f"{column}_sd"])
+        cells[f"{label} median"] = [num(v) for v in table[f"{column}_median"]]
+    cells["Chen et al. real AE (deg)"] = pm(table["real_ae_mean"], table["real_ae_sd"])
     return markdown_table(pd.DataFrame(cells))
 
 
@@ -143,17 +109,17 @@ def _dt_markdown(table: pd.DataFrame) -> str:
         "dt (s)": [f"{a:g} → {b:g}" for a, b in zip(table["dt_ref_s"], table["dt_s"], strict=True)],
         "paired": table["paired"].map({True: "yes", False: "no"}),
         "mean at dt": [
-            f"{_num(v)} (n {n})"
+            f"{num(v)} (n {n})"
             for v, n in zip(table["ref_mean"] * scale, table["ref_n"], strict=True)
         ],
         "mean at smaller dt": [
-            f"{_num(v)} (n {n})" for v, n in zip(table["mean"] * scale, table["n"], strict=True)
+            f"{num(v)} (n {n})" for v, n in zip(table["mean"] * scale, table["n"], strict=True)
         ],
         "change (%) [95% CI]": [
-            f"{_num(100 * r)} {ci}"
+            f"{num(100 * r)} {ci}"
             for r, ci in zip(
                 table["rel_change"],
-                _interval(100 * table["rel_ci_low"], 100 * table["rel_ci_high"]),
+                interval(100 * table["rel_ci_low"], 100 * table["rel_ci_high"]),
                 strict=True,
             )
         ],
@@ -176,13 +142,13 @@ def _effects_markdown(effects: pd.DataFrame) -> str:
             )
         ],
         "metric": effects["metric"].map(figures.metric_label),
-        "baseline": [_num(v) for v in effects["base_mean"] * scale],
-        "level": [_num(v) for v in effects["level_mean"] * scale],
+        "baseline": [num(v) for v in effects["base_mean"] * scale],
+        "level": [num(v) for v in effects["level_mean"] * scale],
         "difference [95% CI]": [
-            f"{_num(d)} {ci}"
+            f"{num(d)} {ci}"
             for d, ci in zip(
                 effects["diff"] * scale,
-                _interval(effects["diff_ci_low"] * scale, effects["diff_ci_high"] * scale),
+                interval(effects["diff_ci_low"] * scale, effects["diff_ci_high"] * scale),
                 strict=True,
             )
         ],
