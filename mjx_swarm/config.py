@@ -15,6 +15,7 @@ Sources are abbreviated:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 from typing import Any
@@ -525,8 +526,7 @@ def validate(s: Scenario) -> None:
       or s.init_y_max_m > hh):
     raise ScenarioError("init_x_min_m..init_y_max_m: the robot start region must lie inside "
                         f"the arena (x in [-{hw}, {hw}], y in [-{hh}, {hh}] m)")
-  from mjx_swarm import scene  # local import: scene depends on config
-  free = scene.start_cell_count(s)
+  free = start_cell_count(s)
   if s.n_robots > free:
     raise ScenarioError(f"n_robots: {s.n_robots} robots do not fit the start region without "
                         f"overlap (room for {free}); enlarge init_x/y_min/max_m")
@@ -568,3 +568,53 @@ def _validate_beyond(s: Scenario) -> None:
     if math.hypot(gx - ox, gy - oy) <= s.object_radius_m + s.goal_radius_m:
       raise ScenarioError("goal_waypoints: the object already touches the last waypoint's goal "
                           "at the start")
+
+
+# --- geometry the scenario fixes: the robots' start cells and MJX's contact budget -------------
+# Here rather than in ``scene`` (the MJCF, which needs mujoco) because ``validate`` checks that
+# the robots fit their start cells, and ``params`` sizes its static key by the budget.
+
+START_GAP_M = 0.03  # [m] spacing between start cells beyond two robot radii
+
+
+@functools.lru_cache(maxsize=1024)
+def start_cells(s: Scenario) -> np.ndarray:
+  """Centres (m, 2) [m] of the start-region cells in which a robot can start.
+
+  Cached per scenario, since every trial of a point uses the same cells. The region is cut into
+  square cells of side 2 r + gap; a robot starts in a cell with a small
+  jitter, so robots never overlap. Cells whose robot could touch the object's swept circle or the
+  goal disc are removed.
+  """
+  c = 2 * s.robot_radius_m + START_GAP_M
+  nx = int((s.init_x_max_m - s.init_x_min_m) // c)
+  ny = int((s.init_y_max_m - s.init_y_min_m) // c)
+  if nx <= 0 or ny <= 0:
+    return np.zeros((0, 2))
+  xs = s.init_x_min_m + c * (np.arange(nx) + 0.5)
+  ys = s.init_y_min_m + c * (np.arange(ny) + 0.5)
+  cells = np.stack(np.meshgrid(xs, ys, indexing="xy"), -1).reshape(-1, 2)
+  clear = c / math.sqrt(2) + 0.01
+  d_obj = np.linalg.norm(cells - np.array(s.object_start), axis=1)
+  d_goal = np.linalg.norm(cells - np.array(s.goal_pos), axis=1)
+  ok = (d_obj > s.object_radius_m + clear) & (d_goal > s.goal_radius_m + clear)
+  if s.goal_waypoints:
+    ok &= np.linalg.norm(cells - np.array(s.goal_start), axis=1) > s.goal_radius_m + clear
+  for poly in s.obstacles:
+    ok &= np.array([shapes.point_polygon_distance(c_, poly) > clear for c_ in cells], bool)
+  cells = cells[ok]
+  cells.flags.writeable = False  # cached: shared by every trial of the scenario
+  return cells
+
+
+def start_cell_count(s: Scenario) -> int:
+  return len(start_cells(s))
+
+
+CONTACT_BUDGET_MARGIN = 8  # contacts beyond two per robot slot (floor, walls), and 4 an obstacle
+
+
+def contact_budget(s: Scenario, n_slots: int) -> int:
+  """How many contacts MJX passes to its solver per step (the closest ones): the model's
+  ``max_contact_points`` (``scene.build_xml``) and ``params.Static.contact_budget``."""
+  return s.mjx_contacts or 2 * n_slots + CONTACT_BUDGET_MARGIN + 4 * len(s.obstacles)

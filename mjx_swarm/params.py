@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_swarm import config, scene, shapes
+from mjx_swarm import config, shapes
 
 RAY_ANGLES = (-0.4, 0.0, 0.4)  # [rad] front obstacle sensor rays, from the heading
 
@@ -28,7 +28,7 @@ class Static:
   controller: str
   substeps: int  # physics steps per control step
   robot_collisions: bool
-  contact_budget: int  # MJX contacts per step (scene.contact_budget)
+  contact_budget: int  # MJX contacts per step (config.contact_budget)
   # Issue 9 mechanisms; each off (0 / False) leaves the compiled program as it was.
   n_obstacles: int = 0
   n_obstacle_verts: int = 0  # vertices of the largest obstacle (smaller ones are padded)
@@ -98,7 +98,7 @@ def static_of(s: config.Scenario, n_slots: int) -> Static:
   return Static(n_slots=n_slots, object_shape=s.object_shape, n_verts=n_verts,
                 controller=s.controller, substeps=s.substeps,
                 robot_collisions=s.robot_collisions,
-                contact_budget=scene.contact_budget(s, n_slots), n_obstacles=len(s.obstacles),
+                contact_budget=config.contact_budget(s, n_slots), n_obstacles=len(s.obstacles),
                 n_obstacle_verts=max((len(o) for o in s.obstacles), default=0),
                 n_waypoints=len(s.goal_waypoints or ()), faults=s.faults, noise=s.noise,
                 meshes=_meshes(s))

@@ -19,7 +19,7 @@ Physical model (the README's "Physics" section explains each choice):
   object-wall and, unless ``robot_collisions`` is off, robot-robot. Nothing else is evaluated.
 - MJX evaluates every candidate pair and, without a limit, hands all of them to a dense solver
   (305 contacts, 915 constraint rows at 20 robots). The model's ``max_contact_points`` numeric
-  (``contact_budget``) keeps the closest K each step. MuJoCo's C engine ignores it and solves
+  (``config.contact_budget``) keeps the closest K each step. MuJoCo's C engine ignores it and solves
   every touching contact, so the two backends agree while fewer than K contacts touch; the
   rollout counts the steps at which all K were touching (``contact_overflow_steps``).
 - Unused robot slots (padding for a robot-count sweep) are parked below the floor on a grid inside
@@ -29,16 +29,15 @@ Physical model (the README's "Physics" section explains each choice):
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 
 import mujoco
 import numpy as np
 
 from mjx_swarm import config, shapes
+from mjx_swarm.config import START_GAP_M, contact_budget, start_cells
 
 PARK_Z = -2.0  # [m] height of the parked (inactive) robot slots
-START_GAP_M = 0.03  # [m] spacing between start cells beyond two robot radii
 WALL_FRICTION = 0.3  # [assumed] wall-object friction
 ROBOT_ROBOT_FRICTION = 0.1  # [assumed] shells slide past each other
 LATERAL_TIME_CONSTANT_S = 0.01  # [assumed] stiffness of the no-sideways-slip servo
@@ -75,40 +74,6 @@ class Layout:
   @property
   def obj_qvel(self) -> slice:  # vx, vy, vz, wx, wy, wz
     return slice(3 * self.n_slots, 3 * self.n_slots + 6)
-
-
-@functools.lru_cache(maxsize=1024)
-def start_cells(s: config.Scenario) -> np.ndarray:
-  """Centres (m, 2) [m] of the start-region cells in which a robot can start.
-
-  Cached per scenario, since every trial of a point uses the same cells. The region is cut into
-  square cells of side 2 r + gap; a robot starts in a cell with a small
-  jitter, so robots never overlap. Cells whose robot could touch the object's swept circle or the
-  goal disc are removed.
-  """
-  c = 2 * s.robot_radius_m + START_GAP_M
-  nx = int((s.init_x_max_m - s.init_x_min_m) // c)
-  ny = int((s.init_y_max_m - s.init_y_min_m) // c)
-  if nx <= 0 or ny <= 0:
-    return np.zeros((0, 2))
-  xs = s.init_x_min_m + c * (np.arange(nx) + 0.5)
-  ys = s.init_y_min_m + c * (np.arange(ny) + 0.5)
-  cells = np.stack(np.meshgrid(xs, ys, indexing="xy"), -1).reshape(-1, 2)
-  clear = c / math.sqrt(2) + 0.01
-  d_obj = np.linalg.norm(cells - np.array(s.object_start), axis=1)
-  d_goal = np.linalg.norm(cells - np.array(s.goal_pos), axis=1)
-  ok = (d_obj > s.object_radius_m + clear) & (d_goal > s.goal_radius_m + clear)
-  if s.goal_waypoints:
-    ok &= np.linalg.norm(cells - np.array(s.goal_start), axis=1) > s.goal_radius_m + clear
-  for poly in s.obstacles:
-    ok &= np.array([shapes.point_polygon_distance(c_, poly) > clear for c_ in cells], bool)
-  cells = cells[ok]
-  cells.flags.writeable = False  # cached: shared by every trial of the scenario
-  return cells
-
-
-def start_cell_count(s: config.Scenario) -> int:
-  return len(start_cells(s))
 
 
 def park_positions(s: config.Scenario, n_slots: int) -> np.ndarray:
@@ -157,14 +122,6 @@ def initial_qpos(s: config.Scenario, n_slots: int, rng: np.random.Generator) -> 
 
 SOLVER_ITERATIONS = 8  # Newton iterations per step (fixed: tolerance 0)
 LS_ITERATIONS = 20  # line-search steps per Newton iteration (12 breaks padding exactness)
-CONTACT_BUDGET_MARGIN = 8  # contacts beyond two per robot slot (floor, walls), and 4 an obstacle
-
-
-def contact_budget(s: config.Scenario, n_slots: int) -> int:
-  """How many contacts MJX passes to its solver per step (the closest ones)."""
-  return s.mjx_contacts or 2 * n_slots + CONTACT_BUDGET_MARGIN + 4 * len(s.obstacles)
-
-
 def _fmt(*xs) -> str:
   return " ".join(f"{float(x):.9g}" for x in xs)
 
