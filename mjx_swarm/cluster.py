@@ -23,7 +23,6 @@ split group compiles once more) and a shard holds contiguous trials of at most a
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import os
@@ -41,7 +40,8 @@ SHARD_RE = re.compile(r"^shard-(\d+)-of-(\d+)$")
 
 
 class ShardError(ValueError):
-  """Shards that cannot be merged; the message names the shard and its folder."""
+  """A bad ``--shard I/N``, or shards that cannot be merged; the message names the shard (and
+  its folder)."""
 
 
 # --- jax.distributed --------------------------------------------------------------------------
@@ -84,15 +84,16 @@ class Spec:
 
 
 def parse_spec(text: str) -> Spec:
-  """``--shard I/N`` (argparse type): 0 <= I < N, N >= 1; checked before anything is made."""
+  """``--shard I/N``: 0 <= I < N, N >= 1 (else ``ShardError``); checked before anything is
+  made."""
   m = re.fullmatch(r"\s*(\d+)\s*/\s*(\d+)\s*", str(text))
   if not m:
-    raise argparse.ArgumentTypeError(
+    raise ShardError(
         f"expected I/N with whole numbers 0 <= I < N (e.g. 0/8, or "
         f"$SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT), got {text!r}")
   i, n = int(m.group(1)), int(m.group(2))
   if n < 1 or not 0 <= i < n:
-    raise argparse.ArgumentTypeError(
+    raise ShardError(
         f"shard {i}/{n}: the index must be in 0..N-1 and N at least 1 (a SLURM array "
         f"--array=0-{max(n, 1) - 1} gives 0..N-1), got {text!r}")
   return Spec(i, n)
@@ -331,32 +332,3 @@ def merge(dirs: Sequence[Path], out: Path) -> dict:
     sweep_lib._atomic_parquet(traj, out / "trajectories.parquet")
     sweep_lib._atomic_text(json.dumps(prov, indent=2, default=str), out / "provenance.json")
   return prov
-
-
-def register_merge(sub) -> None:
-  m = sub.add_parser(
-      "merge", help="merge the shards of a sweep (sweep --shard I/N) into one results folder",
-      description="Checks that the shard folders (DIR/shard-I-of-N, or the DIRs themselves) are "
-      "one sweep (same sweep hash and shard count) with every shard once and every (point, "
-      "trial) once, then writes OUT/trials.parquet, trajectories.parquet and provenance.json "
-      "(naming every shard's host and device).")
-  m.add_argument("dirs", type=Path, nargs="+", metavar="DIR",
-                 help="a shard folder, or a folder holding shard-I-of-N folders")
-  m.add_argument("--out", type=Path, required=True, help="merged results folder")
-  m.set_defaults(func=cmd_merge)
-
-
-def cmd_merge(args) -> int:
-  import sys
-  try:
-    prov = merge(args.dirs, args.out)
-  except (ShardError, store.OutputError) as e:
-    print(f"merge: {e}", file=sys.stderr)
-    return 1
-  hosts = ", ".join(f"{s['index']}: {s['host']}" for s in prov["shards"])
-  print(f"{prov['sweep_name']}: {prov['n_trials']} trials from {len(prov['shards'])} shards "
-        f"(hosts {hosts}) written to {args.out}")
-  if len(prov["shard_commits"]) > 1:
-    print(f"note: the shards ran different commits: {', '.join(prov['shard_commits'])}",
-          file=sys.stderr)
-  return 0

@@ -117,7 +117,6 @@ import math
 import os
 import re
 import shutil
-import signal
 import sys
 import threading
 import time
@@ -128,7 +127,7 @@ import jax
 import numpy as np
 import pandas as pd
 
-from mjx_swarm import api, cluster, config, rollout, scene, store
+from mjx_swarm import api, config, rollout, scene, store
 from mjx_swarm import params as params_lib
 
 TOP_KEYS = ("name", "description", "seed", "trials", "backend", "trajectory_trials",
@@ -1119,108 +1118,6 @@ def replay(sweep: Sweep, point_id: int, trial: int, *, backend: str | None = Non
 
 # --- command line ----------------------------------------------------------------------------
 
-METRIC_COLUMNS = ("status", "success", "time_s", "path_efficiency", "path_length_m",
-                  "angular_error_deg", "net_rotation_deg")
-
-
-def register(sub) -> None:
-  p = sub.add_parser(
-      "sweep", help="run every point x trial of a sweep file (sweeps/*.toml), resumably",
-      description="Runs every point x trial of a TOML sweep file as batched device work and "
-      "writes DIR/trials.parquet, DIR/trajectories.parquet and DIR/provenance.json. Running "
-      "the same command again after an interrupt resumes. See the mjx_swarm.sweep docstring.")
-  p.add_argument("file", type=Path, help="sweep file (TOML)")
-  p.add_argument("--trials", type=int, default=None,
-                 help="trials per point, overriding the file's (e.g. 2 for a quick CPU run)")
-  p.add_argument("--out", type=Path, default=None, help="results folder (default runs/NAME)")
-  p.add_argument("--csv", action="store_true", help="write trials.csv instead of parquet")
-  p.add_argument("--backend", choices=config.BACKENDS, default=None,
-                 help="override the file's backend: mjx (GPU path), mujoco (CPU engine), auto")
-  g = p.add_mutually_exclusive_group()
-  g.add_argument("--force", action="store_true",
-                 help="resume although the sweep changed: keep finished trials still in it")
-  g.add_argument("--restart", action="store_true", help="discard earlier results in --out")
-  p.add_argument("--chunk", type=int, default=None,
-                 help="arenas per chunk (default: sized to free device memory)")
-  p.add_argument("--concurrent", type=int, default=1,
-                 help="chunks run at once, one thread each (mjx: overlaps the batches of "
-                 "several compile groups on one GPU)")
-  p.add_argument("--points", type=_point_ids, default=None, metavar="P,Q,...",
-                 help="run only these point ids (the table holds their trials alone; a later "
-                 "run without --points runs the rest)")
-  p.add_argument("--shard", type=cluster.parse_spec, default=None, metavar="I/N",
-                 help="run shard I of N (0 <= I < N) into OUT/shard-I-of-N, for a scheduler's "
-                 "array job; `mjx-swarm merge` joins the shards (README: on a cluster)")
-  p.add_argument("--distributed", action="store_true",
-                 help="one job of several processes: jax.distributed.initialize() first "
-                 "(JAX_COORDINATOR_ADDRESS, JAX_NUM_PROCESSES, JAX_PROCESS_ID or SLURM)")
-  p.add_argument("--quiet", action="store_true", help="no progress bar")
-  p.set_defaults(func=cmd_sweep)
-  cluster.register_merge(sub)
-  r = sub.add_parser("replay", help="replay one trial of a sweep alone and print its metrics",
-                     description="Runs trial T of point P of a sweep file alone, with the "
-                     "sweep's seed and robot slots, and prints its metrics.")
-  r.add_argument("file", type=Path, help="sweep file (TOML)")
-  r.add_argument("--point", type=int, required=True, help="point id")
-  r.add_argument("--trial", type=int, required=True, help="trial index")
-  r.add_argument("--trials", type=int, default=None,
-                 help="trials per point, if the sweep ran with --trials above the file's")
-  r.add_argument("--backend", choices=config.BACKENDS, default=None,
-                 help="override the backend (default: the results' backend, else the file's)")
-  r.add_argument("--results", type=Path, default=None,
-                 help="results folder of the sweep: compare with its row (exit 1 if different)")
-  r.set_defaults(func=cmd_replay)
-
-
-def _point_ids(text: str) -> list[int]:
-  import argparse
-  try:
-    return [int(x) for x in text.split(",")]
-  except ValueError:
-    raise argparse.ArgumentTypeError(
-        f"expected comma-separated point ids such as 1,3,5, got {text!r}") from None
-
-
-def _interrupt(_signum, _frame):
-  raise KeyboardInterrupt
-
-
-def cmd_sweep(args) -> int:
-  from mjx_swarm import cli
-  if args.distributed:
-    cluster.init_distributed()
-  sweep = load(args.file, trials=args.trials)
-  out = args.out or Path("runs") / sweep.name
-  jobs = extra = None
-  if args.shard is not None:
-    out, jobs, extra = cluster.prepare(sweep, args.shard, out, points=args.points)
-  enable_compilation_cache()
-  factory = None if args.quiet else (
-      lambda total: cli.tqdm_progress(total, sweep.name, in_flight=False))
-  log = lambda m: print(m, file=sys.stderr)
-  # A scheduler's SIGTERM (SLURM, timeout, kill) stops the sweep as Ctrl-C does: the pools
-  # write what has finished before the process ends.
-  signal.signal(signal.SIGTERM, _interrupt)
-  try:
-    res = run_sweep(sweep, out, backend=args.backend, csv=args.csv, force=args.force,
-                    restart=args.restart, chunk=args.chunk, concurrent=args.concurrent,
-                    points=args.points, jobs=jobs, extra=extra, progress_factory=factory,
-                    log=log)
-  except KeyboardInterrupt:
-    print(f"\ninterrupted: finished trials are saved in {out}; run the same command to resume",
-          file=sys.stderr)
-    if args.concurrent > 1:  # chunk threads cannot be stopped; do not wait for them
-      sys.stderr.flush()
-      os._exit(130)
-    return 130
-  print(per_point_summary(sweep, res.trials))
-  print(f"{sweep.name}: {len(res.trials)} trials ({res.ran} run now, {res.reused} resumed) on "
-        f"{res.backend}, compile {res.compile_s:.1f} s, wall {res.wall_s:.1f} s")
-  if res.paths:
-    print("wrote", *res.paths)
-  return 0
-
-
 def format_value(v) -> str:
   """A sweep variable or metric for the terminal: floats to 6 significant digits (0.8544 for
   0.8544003745317531), lists of points likewise; the trials table keeps every digit."""
@@ -1255,48 +1152,3 @@ def per_point_summary(sweep: Sweep, df: pd.DataFrame) -> str:
                  f"{_mean_sd(ok['angular_error_deg'], 1):>13}  {varied}")
   lines.append("means ± sd over each point's successful trials; diverged trials are excluded")
   return "\n".join(lines)
-
-
-def cmd_replay(args) -> int:
-  sweep = load(args.file, trials=args.trials)
-  backend = args.backend
-  stored = None
-  if args.results is not None:
-    table = next((args.results / n for n in ("trials.parquet", "trials.csv")
-                  if (args.results / n).is_file()), None)
-    if table is None:
-      raise SweepError(f"--results: {args.results} holds no trials.parquet or trials.csv")
-    df = pd.read_parquet(table) if table.suffix == ".parquet" else pd.read_csv(table)
-    row = df[(df["point_id"] == args.point) & (df["trial"] == args.trial)]
-    if row.empty:
-      raise SweepError(f"--results: {table} has no row for point {args.point} trial "
-                       f"{args.trial}")
-    stored = row.iloc[0]
-    if backend is None and "backend" in stored:
-      backend = str(stored["backend"])
-    if args.trials is None and args.trial >= sweep.trials:
-      sweep = sweep.with_trials(args.trial + 1)
-  enable_compilation_cache()
-  got = replay(sweep, args.point, args.trial, backend=backend)
-  p = sweep.point(args.point)
-  varied = ", ".join(f"{k}={format_value(v)}" for k, v in p.values.items()) or "base"
-  print(f"sweep {sweep.name} point {args.point} ({varied}) trial {args.trial} "
-        f"seed {got['seed']} backend {got['backend']} n_slots {sweep.n_slots}")
-  metric_cols = [c for c in got.index if c in METRIC_COLUMNS or c.startswith("share_")]
-  for c in metric_cols:
-    print(f"  {c:<24} {format_value(got[c])}")
-  if stored is None:
-    return 0
-  diff = [c for c in metric_cols if not _same(got[c], stored[c])]
-  if diff:
-    print("differs from the stored row in: " + ", ".join(  # every digit: the difference may be
-        f"{c} (stored {stored[c]!r}, replayed {got[c]!r})" for c in diff))  # in the 16th
-    return 1
-  print(f"matches the stored row of {args.results} exactly")
-  return 0
-
-
-def _same(a, b) -> bool:
-  if isinstance(a, (float, np.floating)) and isinstance(b, (float, np.floating)):
-    return (np.isnan(a) and np.isnan(b)) or a == b
-  return a == b
