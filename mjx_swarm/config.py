@@ -24,6 +24,9 @@ import numpy as np
 
 from mjx_swarm import shapes
 
+# The controllers' names, for the ``controller`` choice: the keys of ``controller.POLICIES``, the
+# one registry (its policies need jax, which config does not load). controller.py refuses to
+# import if the two differ, and tests/test_controller.py checks that they are the same list.
 CONTROLLERS = ("seed", "chen2015")
 # The real arena layout is not in the sources: the default is chosen, and sweeps/arena.toml
 # measures its effect.

@@ -20,8 +20,8 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
+from mjx_swarm import config, sensing
 from mjx_swarm import params as params_lib
-from mjx_swarm import sensing
 
 PUSH_TO_GOAL, APPROACH_OBJECT, CIRCLE_OBJECT, AVOID_OBSTACLE, RANDOM_WALK = range(5)
 BEHAVIOURS = ("push_to_goal", "approach_object", "circle_object", "avoid_obstacle",
@@ -370,7 +370,12 @@ def chen2015_policy(p: params_lib.Params, robot_pose: jax.Array, obs: Obs,
                                    key=key)
 
 
+# The one registry of controllers: a name (the ``controller`` scenario variable) -> its policy.
+# ``config.CONTROLLERS`` lists the same names, in this order, for the jax-free config.
 POLICIES = {"seed": seed_policy, "chen2015": chen2015_policy}
+if tuple(POLICIES) != config.CONTROLLERS:
+  raise ImportError(f"controller.POLICIES names {tuple(POLICIES)} but config.CONTROLLERS "
+                    f"{config.CONTROLLERS}: add the name to both, in the same order")
 
 
 def policy(static: params_lib.Static):

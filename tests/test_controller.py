@@ -111,3 +111,10 @@ def test_seed_object_memory_switch(memory):
   else:
     assert int(cs.behaviour[0]) == C.RANDOM_WALK and not bool(cs.has_mem[0])
     assert abs(float(w[0])) <= s.walk_turn_rate + 1e-6
+
+
+def test_controller_names_are_the_registry():
+  """config's choice of controllers is the registry's list: same names, same order."""
+  assert config.CONTROLLERS == tuple(controller.POLICIES)
+  assert config.Scenario.__dataclass_fields__["controller"].metadata["choices"] == tuple(
+      controller.POLICIES)
