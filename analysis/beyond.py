@@ -1,7 +1,7 @@
-"""Issue 9, beyond the dissertation: robustness to robot faults, sensor noise, scalability, random
+"""Beyond the dissertation: robustness to robot faults, sensor noise, scalability, random
 convex polygons and the obstacle course (tables, figures and their report sections).
 
-Each analysis takes one family of issue-9 variables at a time, with the other families at the
+Each analysis takes one family of these variables at a time, with the other families at the
 simulator's defaults (no fault, no noise, no obstacle, fixed goal), so that several sweeps loaded
 together are not pooled into one another. Statistics are `stats.summarize`'s: success rate =
 successes / (trials - diverged) with a Wilson 95% CI; time and the other metrics over successful
@@ -65,7 +65,8 @@ LABELS = {
 
 
 def label(column: str) -> str:
-    """Axis label of an issue-9 variable, with its unit (`figures.axis_label` otherwise)."""
+    """Axis label of a fault, noise, obstacle or random-polygon variable, with its unit
+    (`figures.axis_label` otherwise)."""
     return LABELS.get(column, figures.axis_label(column))
 
 
@@ -88,7 +89,8 @@ def _text(trials: pd.DataFrame, column: str) -> pd.Series:
 
 
 def baseline_mask(trials: pd.DataFrame, skip: str) -> pd.Series:
-    """Trials with every issue-9 family except `skip` at the simulator's default.
+    """Trials with every family (faults, noise, obstacles, random polygons) except `skip` at the
+    simulator's default.
 
     Families: "faults" (fault_fraction 0), "noise" (every noise variable 0), "course" (no
     obstacle, no waypoints). A missing column counts as its default.
@@ -592,7 +594,8 @@ def sections(
     n_boot: int = stats.N_BOOT,
     seed: int = stats.SEED,
 ) -> tuple[list[str], list[Path]]:
-    """The report's issue-9 sections, tables and figures, for the families that vary.
+    """The report's beyond-the-dissertation sections, tables and figures, for the families that
+    vary.
 
     Args:
         trials: trials table.
@@ -602,7 +605,7 @@ def sections(
         seed: bootstrap seed.
 
     Returns:
-        (markdown lines, written paths); both empty when no issue-9 variable varies.
+        (markdown lines, written paths); both empty when no such variable varies.
     """
     md: list[str] = []
     written: list[Path] = []

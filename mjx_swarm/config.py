@@ -171,7 +171,7 @@ class Scenario:
                            "each physics step (0: 2 x robot slots + 8). The C engine always uses "
                            "every touching contact; a step that fills the budget is counted in "
                            "the contact_overflow_steps column", kind="static")
-  # --- beyond the dissertation (issue 9): obstacles, moving goal, faults, sensor noise,
+  # --- beyond the dissertation: obstacles, moving goal, faults, sensor noise,
   # random convex objects. Every mechanism is off by default, and off it leaves the simulation
   # bit-identical to before (tests/test_beyond.py). Probabilities are per robot per control step.
   obstacles: tuple = _var((), "m", doc="static convex obstacles, each a polygon ((x, y), ...) "
@@ -536,7 +536,7 @@ def validate(s: Scenario) -> None:
 
 
 def _validate_beyond(s: Scenario) -> None:
-  """Obstacles and the moving goal (issue 9): geometry that must fit the arena."""
+  """Obstacles and the moving goal: geometry that must fit the arena."""
   hw, hh = s.arena_width_m / 2, s.arena_height_m / 2
   if len(s.obstacles) > MAX_OBSTACLES:
     raise ScenarioError(f"obstacles: at most {MAX_OBSTACLES} obstacles, got {len(s.obstacles)}")

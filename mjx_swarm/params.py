@@ -29,7 +29,8 @@ class Static:
   substeps: int  # physics steps per control step
   robot_collisions: bool
   contact_budget: int  # MJX contacts per step (config.contact_budget)
-  # Issue 9 mechanisms; each off (0 / False) leaves the compiled program as it was.
+  # Obstacles, the moving goal, faults and sensor noise; each off (0 / False) leaves the
+  # compiled program as it was.
   n_obstacles: int = 0
   n_obstacle_verts: int = 0  # vertices of the largest obstacle (smaller ones are padded)
   n_waypoints: int = 0  # moving goal waypoints; 0: a fixed goal
@@ -76,7 +77,7 @@ class Params:
   min_path: jax.Array  # () m, start distance - goal radius - object radius
   control_dt: jax.Array  # () s
   n_control_steps: jax.Array  # () int32, timeout in control steps
-  # Issue 9 (see config.py): faults, sensor noise, obstacles, moving goal.
+  # Faults, sensor noise, obstacles, moving goal (config.py: beyond the dissertation).
   fault_fraction: jax.Array  # ()
   fault_time: jax.Array  # () s
   fault_spread: jax.Array  # () s

@@ -28,7 +28,6 @@ Physical model (the README's "Physics" section explains each choice):
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import mujoco
@@ -57,23 +56,6 @@ def restitution_to_dampratio(e: float) -> float:
     return 1.0
   le = math.log(e)
   return -le / math.sqrt(math.pi**2 + le**2)
-
-
-@dataclasses.dataclass(frozen=True)
-class Layout:
-  """Where each body's coordinates live in qpos/qvel, and sizes of the model."""
-
-  n_slots: int
-  nq: int
-  nv: int
-
-  @property
-  def obj_qpos(self) -> slice:  # x, y, z, qw, qx, qy, qz
-    return slice(3 * self.n_slots, 3 * self.n_slots + 7)
-
-  @property
-  def obj_qvel(self) -> slice:  # vx, vy, vz, wx, wy, wz
-    return slice(3 * self.n_slots, 3 * self.n_slots + 6)
 
 
 def park_positions(s: config.Scenario, n_slots: int) -> np.ndarray:
@@ -261,7 +243,3 @@ def build_model(s: config.Scenario, n_slots: int | None = None) -> mujoco.MjMode
   m.dof_damping[dof:dof + 3] = s.object_linear_damping * m.body_mass[obj]
   m.dof_damping[dof + 5] = s.object_angular_damping * m.body_inertia[obj][2]
   return m
-
-
-def layout(m: mujoco.MjModel, n_slots: int) -> Layout:
-  return Layout(n_slots=n_slots, nq=m.nq, nv=m.nv)

@@ -105,17 +105,6 @@ def object_area(shape: str, size: float, aspect: float = DEFAULT_RECTANGLE_ASPEC
   return polygon_area_centroid(object_polygon(shape, size, aspect, vertices))[0]
 
 
-def inradius(shape: str, size: float, aspect: float = DEFAULT_RECTANGLE_ASPECT,
-             vertices=None) -> float:
-  """Smallest distance [m] from the centre of mass to the boundary."""
-  if shape == "circle":
-    return size / 2.0
-  v = object_polygon(shape, size, aspect, vertices)
-  e = np.roll(v, -1, axis=0) - v
-  n = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.linalg.norm(e, axis=1, keepdims=True)
-  return float(np.min(np.abs(np.sum(n * v, axis=1))))
-
-
 RANDOM_POLYGON_MIN_TURN = 0.03  # [rad] smallest exterior angle of a generated polygon
 RANDOM_POLYGON_MIN_EDGE = 0.02  # smallest edge, as a fraction of the swept diameter
 

@@ -366,7 +366,7 @@ def test_every_expected_figure_is_a_valid_image(built):
     text = (built.out / "report.md").read_text()
     for name in EXPECTED_FIGURES:
         assert f"]({name}.png)" in text and f"]({name}.pdf)" in text
-    # No issue-9 variable varies: none of their sections, tables or figures.
+    # No fault, noise, obstacle or polygon variable varies: none of their sections or figures.
     for title in ("Robustness", "Sensor noise", "Scalability", "Random convex", "Obstacle course"):
         assert f"## {title}" not in text
     names = {p.stem for p in built.files}

@@ -1,4 +1,4 @@
-"""Issue 9 mechanisms on the CPU: faults, sensor noise, obstacles, the moving goal, random
+"""Beyond the dissertation, on the CPU: faults, sensor noise, obstacles, the moving goal, random
 convex polygons, and that every one of them, off, leaves the simulation bit-identical."""
 
 import dataclasses

@@ -1,5 +1,5 @@
-"""Issue 9 analyses (faults, noise, scalability, random polygons, obstacle course) on small
-synthetic trials tables, against independent pandas computations."""
+"""Beyond-the-dissertation analyses (faults, noise, scalability, random polygons, obstacle
+course) on small synthetic trials tables, against independent pandas computations."""
 
 from __future__ import annotations
 
@@ -35,8 +35,8 @@ DEFAULTS = {
     "object_polygon_aspect": 1.0,
 }
 
-ISSUE9 = [c for c in DEFAULTS if c.startswith(("fault_", "noise_", "object_polygon_"))]
-ISSUE9 += ["obstacles", "goal_waypoints"]
+BEYOND_COLUMNS = [c for c in DEFAULTS if c.startswith(("fault_", "noise_", "object_polygon_"))]
+BEYOND_COLUMNS += ["obstacles", "goal_waypoints"]
 
 
 def make_trials(points: list[dict], n: int = 6, seed: int = 5, first_point: int = 0):
@@ -233,14 +233,14 @@ def test_course_variants_and_table(tmp_path):
 
 
 def test_sections_absent_without_varying_columns(tmp_path):
-    constant = make_trials([{}, {"object_size_m": 0.5}])  # issue-9 columns present, constant
+    constant = make_trials([{}, {"object_size_m": 0.5}])  # their columns, constant
     assert beyond.robustness_table(constant) is None
     assert beyond.noise_table(constant) is None
     assert beyond.scalability_table(constant) is None
     assert beyond.polygon_tables(constant) is None
     assert beyond.course_table(constant) is None
     assert beyond.sections(constant, tmp_path, "pdf") == ([], [])
-    bare = constant.drop(columns=ISSUE9)  # a table from before issue 9
+    bare = constant.drop(columns=BEYOND_COLUMNS)  # a table from before those columns existed
     assert beyond.sections(bare, tmp_path, "pdf") == ([], [])
     assert list(tmp_path.iterdir()) == []
     # Faults of another sweep do not enter the noise analysis, nor noise the faults one; their
