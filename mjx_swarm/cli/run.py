@@ -29,8 +29,9 @@ def register(sub) -> None:
                  help="seed of the run; trial i uses the seed derived from (seed, 0, i) "
                  "(default: %(default)s)")
   p.add_argument("--backend", choices=config.BACKENDS, default="auto",
-                 help="mjx (GPU path), mujoco (CPU engine, fast on a CPU), auto: mjx on an "
-                 "accelerator, else mujoco (default: %(default)s)")
+                 help="mjx-warp (GPU engine: MJX's Warp backend), mjx (MJX's JAX backend), mujoco "
+                 "(CPU engine, fast on a CPU), auto: mjx-warp on a CUDA GPU with warp-lang, mjx on "
+                 "another accelerator, else mujoco (default: %(default)s)")
   p.add_argument("--out", type=Path, default=Path("runs/run"),
                  help="output folder (default: %(default)s)")
   p.add_argument("--csv", action="store_true", help="write trials.csv instead of parquet")

@@ -32,7 +32,8 @@ def register(sub) -> None:
   p.add_argument("--out", type=Path, default=None, help="results folder (default runs/NAME)")
   p.add_argument("--csv", action="store_true", help="write trials.csv instead of parquet")
   p.add_argument("--backend", choices=config.BACKENDS, default=None,
-                 help="override the file's backend: mjx (GPU path), mujoco (CPU engine), auto")
+                 help="override the file's backend: mjx-warp (GPU engine), mjx (MJX's JAX "
+                 "backend), mujoco (CPU engine), auto")
   g = p.add_mutually_exclusive_group()
   g.add_argument("--force", action="store_true",
                  help="resume although the sweep changed: keep finished trials still in it")
