@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_swarm import config, scene, shapes
+from mjx_swarm import config, shapes
 
 RAY_ANGLES = (-0.4, 0.0, 0.4)  # [rad] front obstacle sensor rays, from the heading
 
@@ -28,8 +28,9 @@ class Static:
   controller: str
   substeps: int  # physics steps per control step
   robot_collisions: bool
-  contact_budget: int  # MJX contacts per step (scene.contact_budget)
-  # Issue 9 mechanisms; each off (0 / False) leaves the compiled program as it was.
+  contact_budget: int  # MJX contacts per step (config.contact_budget)
+  # Obstacles, the moving goal, faults and sensor noise; each off (0 / False) leaves the
+  # compiled program as it was.
   n_obstacles: int = 0
   n_obstacle_verts: int = 0  # vertices of the largest obstacle (smaller ones are padded)
   n_waypoints: int = 0  # moving goal waypoints; 0: a fixed goal
@@ -76,7 +77,7 @@ class Params:
   min_path: jax.Array  # () m, start distance - goal radius - object radius
   control_dt: jax.Array  # () s
   n_control_steps: jax.Array  # () int32, timeout in control steps
-  # Issue 9 (see config.py): faults, sensor noise, obstacles, moving goal.
+  # Faults, sensor noise, obstacles, moving goal (config.py: beyond the dissertation).
   fault_fraction: jax.Array  # ()
   fault_time: jax.Array  # () s
   fault_spread: jax.Array  # () s
@@ -98,7 +99,7 @@ def static_of(s: config.Scenario, n_slots: int) -> Static:
   return Static(n_slots=n_slots, object_shape=s.object_shape, n_verts=n_verts,
                 controller=s.controller, substeps=s.substeps,
                 robot_collisions=s.robot_collisions,
-                contact_budget=scene.contact_budget(s, n_slots), n_obstacles=len(s.obstacles),
+                contact_budget=config.contact_budget(s, n_slots), n_obstacles=len(s.obstacles),
                 n_obstacle_verts=max((len(o) for o in s.obstacles), default=0),
                 n_waypoints=len(s.goal_waypoints or ()), faults=s.faults, noise=s.noise,
                 meshes=_meshes(s))
