@@ -2,9 +2,12 @@
 
 import json
 
+import pytest
+
 from mjx_swarm import cli
 
 
+@pytest.mark.slow
 def test_bench_smoke(tmp_path, capsys):
   rc = cli.main(["bench", "--robots", "3", "--no-mjx", "--cpu-batch", "2", "--steps", "2",
                  "--warmup-s", "0.5", "--out", str(tmp_path)])
@@ -21,6 +24,7 @@ def test_bench_smoke(tmp_path, capsys):
   assert "versions" in out["provenance"]
 
 
+@pytest.mark.slow
 def test_bench_times_the_warp_engine(tmp_path):
   rc = cli.main(["bench", "--robots", "3", "--batch", "2", "--steps", "1", "--no-baseline",
                  "--engines", "mjx-warp", "--warmup-s", "0", "--out", str(tmp_path)])

@@ -106,6 +106,7 @@ def start_processes(f, out, n=2, **env_extra):
       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in range(n)]
 
 
+@pytest.mark.slow
 def test_two_processes_equal_single(single, tmp_path):
   """jax.distributed with 2 CPU processes (gloo): process 0 alone writes; results are equal."""
   f, ref = single
@@ -121,6 +122,7 @@ def test_two_processes_equal_single(single, tmp_path):
   assert prov["n_trials"] == 12
 
 
+@pytest.mark.slow
 def test_kill_one_process_then_resume_alone(single, tmp_path):
   """kill -9 of process 0 mid-sweep (after the first group's part is written): the folder a
   normal single-process run resumes holds every trial once, equal to the uninterrupted run."""
@@ -178,6 +180,7 @@ def test_plan_balances_cost_and_keeps_groups(tmp_path):
   assert {p for p, _ in a} == {0, 1} and {p for p, _ in b} == {2, 3}
 
 
+@pytest.mark.slow
 def test_three_shards_merge_equal_single(single, tmp_path):
   """3 shards run in any order, 2 into one folder and 1 into another, resume per shard, and
   merge to the single run's tables bit for bit, naming each shard's host and device."""
@@ -219,6 +222,7 @@ def test_three_shards_merge_equal_single(single, tmp_path):
   assert not m.exists()
 
 
+@pytest.mark.slow
 def test_two_processes_mjx_equal_single(tmp_path):
   """The SPMD path proper: on mjx the arena axis is sharded over both processes' devices."""
   from test_sweep_sharding import SWEEP as MJX_SWEEP

@@ -172,6 +172,7 @@ def _two_robots(seed: int, gap: float | None, ctrl, y: float = 0.0):
   return m, d
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("contact", [False, True])
 def test_mjx_step_matches_cpu_mujoco(contact):
   """Same MJCF, same start: MJX's JAX backend and MuJoCo's C engine agree over 30 steps.

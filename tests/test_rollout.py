@@ -38,6 +38,7 @@ def _mjx_states(scenarios, seeds, n_steps):
   return np.asarray(state[0].qpos), np.asarray(state[1].cs.behaviour)
 
 
+@pytest.mark.slow
 def test_mjx_vmap_over_arenas_equals_a_loop():
   """jit(vmap(step)) over 3 arenas (two different scenarios) equals each arena run alone."""
   base = dict(n_robots=2, arena_width_m=1.6, arena_height_m=1.2, goal_distance_m=0.9,
@@ -54,6 +55,7 @@ def test_mjx_vmap_over_arenas_equals_a_loop():
     np.testing.assert_array_equal(beh[i], b1[0])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["mjx", "mjx-warp"])
 def test_mjx_pool_refill_equals_every_trial_in_its_own_slot(backend):
   """Two slots run five trials of different lengths from two models: each slot takes the next
@@ -116,6 +118,7 @@ MJX_TINY = dict(n_robots=2, arena_width_m=1.6, arena_height_m=1.2, goal_distance
                 init_y_max_m=0.5, control_dt_s=0.1, dt_s=0.02)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["mujoco", "mjx", "mjx-warp"])
 def test_pool_checkpoint_continues_exactly(tiny, backend):
   """Interrupted with two trials in flight, a pool hands out their checkpoints; a new pool that
@@ -190,6 +193,7 @@ def test_mujoco_backend_vmap_equals_loop(tiny):
                                   batch.iloc[[i]].reset_index(drop=True))
 
 
+@pytest.mark.slow
 def test_twenty_robots_bring_the_circle_to_the_goal():
   """End to end: the real 20-robot scenario and the seed controller.
 
@@ -206,6 +210,7 @@ def test_twenty_robots_bring_the_circle_to_the_goal():
   np.testing.assert_allclose(shares, 1.0, rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_chen2015_controller_brings_the_circle_to_the_goal():
   """The published strategy, end to end on the real 20-robot scenario."""
   df = api.run(config.make(controller="chen2015", timeout_s=400.0), n_arenas=2, seed=0,

@@ -277,6 +277,7 @@ def test_interrupted_pool_writes_its_finished_trials(tmp_path, monkeypatch):
   pd.testing.assert_frame_equal(res.trials[cols], fresh.trials[cols])
 
 
+@pytest.mark.slow
 def test_sigterm_stops_a_sweep_like_ctrl_c(tmp_path):
   """A scheduler's SIGTERM: the CLI writes the finished trials, says how to resume, exits 130;
   the same command then finishes the sweep with every trial once."""

@@ -17,6 +17,8 @@ import pandas as pd
 import pytest
 from test_sweep import base_table
 
+pytestmark = pytest.mark.slow  # each run is a subprocess that compiles an MJX program
+
 SWEEP = """
 name = "shard"
 seed = 5

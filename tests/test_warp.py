@@ -88,6 +88,7 @@ def test_warp_push_above_threshold_accelerates_at_coulomb_rate():
   assert abs(q[j + 1] - q0[j + 1]) < 0.02 * expected
 
 
+@pytest.mark.slow
 def test_warp_padding_matches_unpadded():
   """k active robots in K slots against k slots, on Warp as on the C engine
   (tests/test_sweep.py::test_padding_matches_unpadded): parked slots change nothing but the
@@ -104,6 +105,7 @@ def test_warp_padding_matches_unpadded():
   assert (df.contact_overflow_steps == 0).all() and (ref.contact_overflow_steps == 0).all()
 
 
+@pytest.mark.slow
 def test_too_small_contact_buffer_is_reported_per_trial(monkeypatch):
   """Warp keeps at most naconmax contacts: a trial whose contacts overflow it is counted in
   contact_overflow_steps, never dropped silently."""
