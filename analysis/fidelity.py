@@ -30,6 +30,7 @@ COMPARISON_COLUMNS = (
     "real_mean",
     "real_sd",
     "within_1sd",
+    *stats.TEST_COLUMNS,
 )
 # Which angular metric the Table I comparison uses, and the one reported beside it.
 COMPARED_ANGLE = "angular_error_deg"  # sum of |d theta| over the trial (the dissertation's AE)
@@ -37,6 +38,24 @@ NET_ANGLE = "abs_net_rotation_deg"  # |theta_end - theta_start|, reported, not c
 DT_AXIS = "dt_s"
 ARENA_AXES = ("arena_width_m", "goal_distance_m")
 DT_TOLERANCE = 0.02  # the claim: halving dt moves each Table I mean by less than 2%
+# Path efficiency with the edge radius in the minimum path (the swept one is path_efficiency).
+EDGE_PE = "path_efficiency_edge"
+CONVENTION_METRICS = ("time_s", "path_efficiency", EDGE_PE, "angular_error_deg")
+SUCCESSFUL, TIMEOUTS_COUNTED = "successful", "timeouts_counted"
+TIMEOUT_PE = 0.0  # a timed-out trial's path efficiency when timeouts are counted
+# The trials columns a path efficiency is recomputed from.
+PE_COLUMNS = (
+    "object_shape",
+    "object_size_m",
+    "object_aspect",
+    "goal_distance_m",
+    "goal_radius_m",
+    "path_length_m",
+)
+# Regular polygons: the edge radius is the circumradius times cos(pi / k).
+REGULAR_SIDES = {"square": 4, "triangle": 3, "pentagon": 5}
+# The scalene triangle's vertices (sides 45:60:75, mjx_swarm.shapes); any scale.
+SCALENE_VERTICES = ((0.0, 0.0), (60.0, 0.0), (0.0, 45.0))
 
 
 def _se(metric: str, sd: float, n: float) -> float:
@@ -83,6 +102,157 @@ def orientation_table(trials: pd.DataFrame) -> pd.DataFrame | None:
     table = table.merge(
         real.rename(columns={"mean": "real_ae_mean", "sd": "real_ae_sd"}), on="shape", how="left"
     )
+    return stats.sort_shapes(table, ["controller", "shape"])
+
+
+def polygon_edge_ratio(vertices) -> float:
+    """Edge radius / swept radius of a convex polygon: the smallest distance from its area
+    centroid (the centre of mass) to an edge line over the largest to a vertex."""
+    v = np.asarray(vertices, dtype=float)
+    x, y = v[:, 0], v[:, 1]
+    cross = x * np.roll(y, -1) - np.roll(x, -1) * y
+    area = 0.5 * cross.sum()
+    c = np.array([((x + np.roll(x, -1)) * cross).sum(), ((y + np.roll(y, -1)) * cross).sum()]) / (
+        6.0 * area
+    )
+    v = v - c
+    e = np.roll(v, -1, axis=0) - v
+    normal = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.linalg.norm(e, axis=1, keepdims=True)
+    return float(np.min(np.abs(np.sum(normal * v, axis=1))) / np.max(np.linalg.norm(v, axis=1)))
+
+
+def edge_radius(shape: str, size: float, aspect: float) -> float:
+    """The object's edge (inscribed) radius [m]: the smallest distance from its centre of mass to
+    its boundary, the radius of the largest disc about the centre inside it. `size` is the
+    swept diameter (mjx_swarm's convention), so the swept radius is size / 2.
+
+    circle: size / 2; rectangle (aspect = width / length, size its diagonal): half its width,
+    (size / 2) aspect / sqrt(1 + aspect^2); square, triangle, pentagon: (size / 2) cos(pi / k);
+    scalene triangle 45:60:75: the centroid's distance to the hypotenuse, 12 / sqrt(1825) of the
+    swept radius. NaN for other shapes (a polygon's vertices are not a plain column).
+    """
+    half = 0.5 * size
+    if shape == "circle":
+        return half
+    if shape == "rectangle":
+        return half * aspect / math.sqrt(1.0 + aspect * aspect)
+    if shape in REGULAR_SIDES:
+        return half * math.cos(math.pi / REGULAR_SIDES[shape])
+    if shape == "scalene_triangle":
+        return half * polygon_edge_ratio(SCALENE_VERTICES)
+    return math.nan
+
+
+def min_path(trials: pd.DataFrame, radius: str = "swept") -> pd.Series:
+    """Minimum centre path [m] per trial, as `mjx_swarm.params.min_path_of`: goal distance -
+    goal radius - object radius, the object radius being the swept one (size / 2, what the
+    simulator uses) or the edge one (`edge_radius`). NaN for a trial with goal waypoints."""
+    if radius == "swept":
+        r = 0.5 * trials["object_size_m"]
+    elif radius == "edge":
+        r = pd.Series(
+            [
+                edge_radius(s, z, a)
+                for s, z, a in zip(
+                    trials["object_shape"],
+                    trials["object_size_m"],
+                    trials["object_aspect"],
+                    strict=True,
+                )
+            ],
+            index=trials.index,
+            dtype=float,
+        )
+    else:
+        raise ValueError(f"radius must be 'swept' or 'edge', got {radius!r}")
+    path = trials["goal_distance_m"] - trials["goal_radius_m"] - r
+    if "goal_waypoints" in trials:
+        path = path.where(trials["goal_waypoints"].isna())
+    return path
+
+
+def path_efficiency(trials: pd.DataFrame, radius: str = "swept") -> pd.Series:
+    """Path efficiency min_path / path_length_m of each successful trial (NaN otherwise), in
+    float32 as `mjx_swarm.metrics.to_table` computes it, so that the swept convention gives
+    the stored `path_efficiency` exactly."""
+    mp = min_path(trials, radius).to_numpy(dtype=np.float64).astype(np.float32)
+    length = trials["path_length_m"].to_numpy(dtype=np.float64).astype(np.float32)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        eff = mp / np.maximum(length, np.float32(1e-12))
+    ok = (trials["status"] == "success").to_numpy()
+    return pd.Series(np.where(ok, eff, np.float32(np.nan)), index=trials.index, dtype=np.float32)
+
+
+def metric_sample(trials: pd.DataFrame, metric: str, over: str) -> pd.Series:
+    """One metric's values for the trials that enter its statistics under a convention.
+
+    SUCCESSFUL: successful trials only (what every other table uses). TIMEOUTS_COUNTED: every
+    trial that did not diverge, a timed-out trial counting with its time at the timeout (the
+    stored time_s), its Σ|Δθ| over the whole trial and a path efficiency of `TIMEOUT_PE` (0: it
+    never reached the goal). `EDGE_PE` is `path_efficiency(trials, "edge")`.
+    """
+    if metric == EDGE_PE:
+        if not set(PE_COLUMNS) <= set(trials.columns):  # a table without the geometry
+            values = pd.Series(math.nan, index=trials.index)
+        else:
+            values = path_efficiency(trials, "edge").astype(float)
+    else:
+        values = trials[metric].astype(float)
+    if over == SUCCESSFUL:
+        return values[trials["status"] == "success"].dropna()
+    if over != TIMEOUTS_COUNTED:
+        raise ValueError(f"over must be {SUCCESSFUL!r} or {TIMEOUTS_COUNTED!r}, got {over!r}")
+    timeout = trials["status"] == "timeout"
+    if metric in ("path_efficiency", EDGE_PE):
+        values = values.mask(timeout, TIMEOUT_PE)
+    return values[trials["status"] != "diverged"].dropna()
+
+
+def convention_table(trials: pd.DataFrame) -> pd.DataFrame | None:
+    """The Table I comparison of each metric under both sample conventions (successful trials;
+    timeouts counted, `metric_sample`) and path efficiency under both radius conventions
+    (`path_efficiency`: swept, `EDGE_PE`: edge), each with within_1sd and `stats.add_tests`.
+
+    Chen et al.'s convention is not stated in our sources (the Table I quoted in
+    shared/seed/000_da3787e4e1e6affd.txt gives successful trials beside the means, not which
+    trials the means are over), so the real n is its successes for SUCCESSFUL rows and its
+    trials (15) for TIMEOUTS_COUNTED rows; the edge-radius rows use the real path efficiency.
+
+    Returns:
+        One row per (controller, shape, metric, trials), or None without Table I shapes.
+    """
+    subset = trials[trials["object_shape"].isin(stats.TABLE1_SHAPES)]
+    if subset.empty:
+        return None
+    real = stats.reference_stats(stats.REAL_TABLE1).set_index(["shape", "metric"])
+    rows = []
+    for (controller, shape), cell in subset.groupby(stats.CONDITION_KEYS, sort=True):
+        for over in (SUCCESSFUL, TIMEOUTS_COUNTED):
+            for metric in CONVENTION_METRICS:
+                x = metric_sample(cell, metric, over)
+                ref = "path_efficiency" if metric == EDGE_PE else metric
+                mean, sd = real.loc[(shape, ref), ["mean", "sd"]]
+                rows.append(
+                    {
+                        "controller": controller,
+                        "shape": shape,
+                        "metric": metric,
+                        "trials": over,
+                        "sim_mean": x.mean() if len(x) else math.nan,
+                        "sim_sd": x.std(ddof=1) if len(x) > 1 else math.nan,
+                        "sim_median": x.median() if len(x) else math.nan,
+                        "sim_n": len(x),
+                        "real_mean": mean,
+                        "real_sd": sd,
+                    }
+                )
+    table = pd.DataFrame(rows)
+    table["within_1sd"] = (table["sim_mean"] - table["real_mean"]).abs() <= table["real_sd"]
+    parts = []
+    for over, part in table.groupby("trials", sort=False):
+        real_n = stats.real_sample_sizes(timeouts_counted=over == TIMEOUTS_COUNTED)
+        parts.append(stats.add_tests(part, real_n, stats.real_sample_sizes(timeouts_counted=True)))
+    table = pd.concat(parts).sort_index()
     return stats.sort_shapes(table, ["controller", "shape"])
 
 
@@ -309,7 +479,8 @@ def _n_for_half_width(se: float, n: int, half: float) -> float:
 
 def comparison_facts(comparison: pd.DataFrame) -> str:
     """Markdown bullets: per controller and metric, which shapes match Table I within 1 sd, and
-    by how many real sds the others are off (positive: ours higher)."""
+    by how many real sds the others are off (positive: ours higher); with `stats.TEST_COLUMNS`,
+    each cell's test p and its verdict at `stats.ALPHA`."""
     lines = []
     for (controller, metric), rows in comparison.groupby(["controller", "metric"], sort=True):
         parts = []
@@ -320,6 +491,10 @@ def comparison_facts(comparison: pd.DataFrame) -> str:
                 continue
             verdict = "matches" if r.within_1sd else "does not match"
             detail = f", {(r.sim_mean - r.real_mean) / r.real_sd:+.1f} sd" if r.real_sd else ""
+            if "welch_p" in rows and pd.notna(getattr(r, "welch_p", math.nan)):
+                test = "Fisher" if r.test == "fisher_exact" else "Welch"
+                verdict_p = "passes" if r.passes_05 else "fails"
+                detail += f"; {test} p = {r.welch_p:.2g}, {verdict_p} at α = {stats.ALPHA:g}"
             parts.append(
                 f"{r.shape} {verdict} ({r.sim_mean * scale:.1f} vs "
                 f"{r.real_mean * scale:.1f}{detail})"

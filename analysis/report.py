@@ -78,8 +78,72 @@ def _comparison_markdown(comparison: pd.DataFrame) -> str:
     cells["ours n"] = comparison["sim_n"]
     cells |= _stat_cells(comparison, "real", scale, "Chen et al. real", full=False)
     cells["within 1 sd"] = comparison["within_1sd"].map({True: "yes", False: "no"})
-    cells |= _stat_cells(comparison, "seed_sim", scale, DISS_TABLE1, full=False)
+    cells |= _test_cells(comparison, scale)
+    if "seed_sim_mean" in comparison:
+        cells |= _stat_cells(comparison, "seed_sim", scale, DISS_TABLE1, full=False)
     return markdown_table(pd.DataFrame(cells))
+
+
+def _p_value(p: float) -> str:
+    return "–" if pd.isna(p) else f"{p:.2g}" if p >= 1e-4 else "< 0.0001"
+
+
+def _test_cells(table: pd.DataFrame, scale) -> dict:
+    """The `stats.TEST_COLUMNS` cells: real n, the test's p, the 95% CI of ours − real (times
+    `scale`), the sd ratio and the verdict at α = 0.05."""
+    return {
+        "real n": table["real_n"],
+        "p (Welch; Fisher for success)": [_p_value(v) for v in table["welch_p"]],
+        "ours − real [95% CI]": interval(
+            table["diff_ci_low"] * scale, table["diff_ci_high"] * scale
+        ),
+        "sd ratio": ["–" if pd.isna(v) else f"{v:.2f}" for v in table["sd_ratio"]],
+        f"passes (p ≥ {stats.ALPHA:g})": table["passes_05"].map({True: "yes", False: "no"}),
+    }
+
+
+def _convention_markdown(table: pd.DataFrame) -> str:
+    scale = table["metric"].map(lambda m: figures.DISPLAY[_display_metric(m)][2])
+    cells = {
+        "controller": table["controller"],
+        "shape": table["shape"],
+        "metric": table["metric"].map(_convention_label),
+        "trials": table["trials"].str.replace("_", " "),
+        "ours mean ± sd": pm(table["sim_mean"] * scale, table["sim_sd"] * scale),
+        "ours n": table["sim_n"],
+        "Chen et al. real mean ± sd": pm(table["real_mean"] * scale, table["real_sd"] * scale),
+        "within 1 sd": table["within_1sd"].map({True: "yes", False: "no"}),
+    }
+    cells |= _test_cells(table, scale)
+    return markdown_table(pd.DataFrame(cells))
+
+
+def _display_metric(metric: str) -> str:
+    return "path_efficiency" if metric == fidelity.EDGE_PE else metric
+
+
+def _convention_label(metric: str) -> str:
+    label = figures.metric_label(_display_metric(metric))
+    if metric == fidelity.EDGE_PE:
+        return f"{label}, edge radius"
+    return f"{label}, swept radius" if metric == "path_efficiency" else label
+
+
+def _pass_summary(comparison: pd.DataFrame) -> str:
+    """Per controller: how many of its time / path efficiency / AE cells pass, and which."""
+    parts = []
+    metrics = comparison[comparison["metric"].isin(stats.SHAPE_METRICS)]
+    for controller, rows in metrics.groupby("controller", sort=True):
+        passing = rows[rows["passes_05"]]
+        names = ", ".join(
+            f"{r.shape.replace('_', ' ')} {figures.metric_label(r.metric)}"
+            for r in passing.itertuples()
+        )
+        parts.append(
+            f"`{controller}`: {len(passing)} of {len(rows)} metric cells pass"
+            + (f" ({names})" if names else "")
+        )
+    return "; ".join(parts) + "."
 
 
 def _orientation_markdown(table: pd.DataFrame | None) -> str:
@@ -283,6 +347,7 @@ def write_report(
     by_shape = stats.shape_table(trials, n_boot, seed)
     points = stats.point_summary(trials, n_boot, seed)
     comparison = stats.comparison_table(trials, n_boot, seed)
+    conventions = fidelity.convention_table(trials)
     axes = stats.sweep_axes(trials)
     orientation = fidelity.orientation_table(trials)
     effect_factors = [f for f in fidelity.factors(trials) if f != fidelity.DT_AXIS]
@@ -292,6 +357,7 @@ def write_report(
         "summary_by_point": points,
         "comparison": None if comparison is None else fidelity.comparison_csv(comparison),
         "comparison_detail": comparison,
+        "comparison_conventions": conventions,
         "orientation": orientation,
         "dt_convergence": dt_table,
         "factor_effects": effects,
@@ -363,6 +429,15 @@ def write_report(
             "values: "
             "[comparison_detail.csv](comparison_detail.csv).",
             "",
+            "**Tests that count the samples' sizes** (beside within 1 sd, which ignores both "
+            "samples' n and our spread): for time, path efficiency and AE, Welch's t-test of "
+            "our successful trials against the real mean, sd and n (the real successes: 15, 14 "
+            "and 14), with the Welch–Satterthwaite df; *ours − real [95% CI]* is the t interval "
+            "of the difference of means at that df; *sd ratio* is our sd / the real sd. For "
+            "success rate: Fisher's exact test of the two 2 × 2 counts, with Newcombe's hybrid "
+            "score interval (from the two Wilson intervals) for the difference, and no sd "
+            f"ratio. A cell passes when p ≥ {stats.ALPHA:g}. " + _pass_summary(comparison),
+            "",
             "**Angular error.** The comparison uses `angular_error_deg`, the sum of |Δθ| of the "
             "object over the trial (the dissertation's definition, taken as Table I's AE). The "
             "net orientation change |θ_end − θ_start| is reported beside it, not compared "
@@ -373,6 +448,20 @@ def write_report(
             "",
             fidelity.comparison_facts(comparison),
         ]
+        if conventions is not None:
+            md += [
+                "**Timeouts counted, and the edge radius.** The same comparison with each metric "
+                "over successful trials and with timeouts counted (a timed-out trial at its "
+                "time at the timeout, its Σ|Δθ| over the whole trial and a path efficiency of "
+                f"{fidelity.TIMEOUT_PE:g}), and path efficiency with the swept radius (the "
+                "simulator's, the rows above) and with the edge radius (the smallest distance "
+                "from the centre of mass to the boundary) in the minimum path. Which trials "
+                "Chen et al.'s means are over is not stated in our sources, nor which radius "
+                "their minimum path used; with timeouts counted the real n is its 15 trials. "
+                "Table: [comparison_conventions.csv](comparison_conventions.csv).",
+                "",
+                _convention_markdown(conventions),
+            ]
         add_figure(figures.table1_figure(comparison, trials, out, vector), "Table I comparison")
         add_figure(fidelity.table1_boxplots(trials, out, vector), "Table I box plots")
 

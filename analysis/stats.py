@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy import stats as scipy_stats
 
 from analysis import io
 
@@ -38,6 +39,18 @@ REFERENCE_COLUMNS = {
     "angular_error_deg": "ae_{}_deg",
 }
 Z95 = 1.959963984540054
+ALPHA = 0.05  # significance level of the Table I tests: a cell passes when p >= ALPHA
+# Columns that the Table I tests add to the comparison (after within_1sd).
+TEST_COLUMNS = (
+    "real_n",
+    "test",
+    "welch_df",
+    "welch_p",
+    "diff_ci_low",
+    "diff_ci_high",
+    "sd_ratio",
+    "passes_05",
+)
 
 
 def bootstrap_ci(
@@ -282,6 +295,120 @@ def point_summary(trials: pd.DataFrame, n_boot: int = N_BOOT, seed: int = SEED) 
     return io.point_parameters(trials).merge(summary, on=io.POINT_KEYS, validate="1:1")
 
 
+def welch(
+    mean1: float, sd1: float, n1: float, mean2: float, sd2: float, n2: float, level: float = 0.95
+) -> dict[str, float]:
+    """Welch's unequal-variance t-test of two samples given by their summaries.
+
+    t = (mean1 - mean2) / se, se = sqrt(sd1^2 / n1 + sd2^2 / n2), with the Welch-Satterthwaite
+    df = se^4 / ((sd1^2 / n1)^2 / (n1 - 1) + (sd2^2 / n2)^2 / (n2 - 1)); two-sided p from the t
+    distribution (`scipy.stats.ttest_ind_from_stats`, equal_var=False), and the `level` CI of
+    mean1 - mean2, diff +- t_{(1 + level) / 2, df} se.
+
+    Returns:
+        Dict with welch_df, welch_p, diff_ci_low, diff_ci_high; NaN where a sample has n < 2 or
+        an sd is missing.
+    """
+    nan = {
+        "welch_df": math.nan,
+        "welch_p": math.nan,
+        "diff_ci_low": math.nan,
+        "diff_ci_high": math.nan,
+    }
+    values = (mean1, sd1, n1, mean2, sd2, n2)
+    if any(pd.isna(v) for v in values) or n1 < 2 or n2 < 2:
+        return nan
+    v1, v2 = sd1**2 / n1, sd2**2 / n2
+    se = math.sqrt(v1 + v2)
+    if se == 0:
+        return nan
+    df = (v1 + v2) ** 2 / (v1**2 / (n1 - 1) + v2**2 / (n2 - 1))
+    p = scipy_stats.ttest_ind_from_stats(mean1, sd1, n1, mean2, sd2, n2, equal_var=False).pvalue
+    half = float(scipy_stats.t.ppf(0.5 + level / 2, df)) * se
+    diff = mean1 - mean2
+    return {
+        "welch_df": df,
+        "welch_p": float(p),
+        "diff_ci_low": diff - half,
+        "diff_ci_high": diff + half,
+    }
+
+
+def two_proportions(k1: int, n1: int, k2: int, n2: int, z: float = Z95) -> dict[str, float]:
+    """Compare two success rates k1 / n1 and k2 / n2.
+
+    p: Fisher's exact test, two-sided (`scipy.stats.fisher_exact` on the 2 x 2 table), which
+    holds at the real robots' 15 trials and at a rate of 0 or 1, where a normal approximation
+    does not. CI of p1 - p2: Newcombe's hybrid score interval (Newcombe 1998, method 10), from
+    the two Wilson intervals (l_i, u_i): d - sqrt((p1 - l1)^2 + (u2 - p2)^2) to
+    d + sqrt((u1 - p1)^2 + (p2 - l2)^2).
+
+    Returns:
+        Dict with welch_df (NaN: no df), welch_p (Fisher's p), diff_ci_low, diff_ci_high.
+    """
+    if not (n1 and n2):
+        return {
+            "welch_df": math.nan,
+            "welch_p": math.nan,
+            "diff_ci_low": math.nan,
+            "diff_ci_high": math.nan,
+        }
+    table = [[k1, n1 - k1], [k2, n2 - k2]]
+    p = float(scipy_stats.fisher_exact(table, alternative="two-sided").pvalue)
+    p1, p2 = k1 / n1, k2 / n2
+    (l1, u1), (l2, u2) = wilson_ci(k1, n1, z), wilson_ci(k2, n2, z)
+    d = p1 - p2
+    return {
+        "welch_df": math.nan,
+        "welch_p": p,
+        "diff_ci_low": d - math.sqrt((p1 - l1) ** 2 + (u2 - p2) ** 2),
+        "diff_ci_high": d + math.sqrt((u1 - p1) ** 2 + (p2 - l2) ** 2),
+    }
+
+
+def real_sample_sizes(name: str = REAL_TABLE1, timeouts_counted: bool = False) -> pd.Series:
+    """n of a reference table's metric means, per shape: its successes (means over successful
+    trials) or, with `timeouts_counted`, its trials (means over every trial)."""
+    ref = pd.read_csv(REFERENCE_DIR / name, comment="#").set_index("shape")
+    return ref["trials" if timeouts_counted else "successes"].astype(int)
+
+
+def add_tests(table: pd.DataFrame, real_n: pd.Series, real_trials: pd.Series) -> pd.DataFrame:
+    """Add `TEST_COLUMNS` to comparison rows (sim_*, real_mean, real_sd per shape and metric).
+
+    A metric row: Welch's t-test (`welch`) of our sample (sim_mean, sim_sd, sim_n) against the
+    real mean, sd and n = real_n[shape]; sd_ratio = sim_sd / real_sd. A success_rate row: the
+    two-proportion comparison (`two_proportions`) of our successes / sim_n against the real
+    successes / real_trials[shape], with test "fisher_exact" and sd_ratio NaN (sim_sd there is
+    a standard error, and the real one is 0 at 15 / 15). passes_05: p >= ALPHA.
+
+    Args:
+        table: comparison rows.
+        real_n: real n of the metric means per shape.
+        real_trials: real trials per shape (the success-rate denominator).
+
+    Returns:
+        The rows with the `TEST_COLUMNS` appended.
+    """
+    rows = []
+    for r in table.itertuples():
+        if r.metric == "success_rate":
+            n_real = int(real_trials.get(r.shape, 0))
+            k_real = round(r.real_mean * n_real) if n_real else 0
+            k_sim = round(r.sim_mean * r.sim_n) if r.sim_n else 0
+            result = two_proportions(k_sim, int(r.sim_n), k_real, n_real)
+            row = {"real_n": n_real, "test": "fisher_exact", **result, "sd_ratio": math.nan}
+        else:
+            n_real = int(real_n.get(r.shape, 0))
+            result = welch(r.sim_mean, r.sim_sd, r.sim_n, r.real_mean, r.real_sd, n_real)
+            ratio = r.sim_sd / r.real_sd if r.real_sd else math.nan
+            row = {"real_n": n_real, "test": "welch", **result, "sd_ratio": ratio}
+        row["passes_05"] = bool(row["welch_p"] >= ALPHA)
+        rows.append(row)
+    tests = pd.DataFrame(rows, index=table.index, columns=list(TEST_COLUMNS))
+    return pd.concat([table, tests], axis=1)
+
+
 def comparison_table(
     trials: pd.DataFrame, n_boot: int = N_BOOT, seed: int = SEED
 ) -> pd.DataFrame | None:
@@ -290,6 +417,9 @@ def comparison_table(
     within_1sd is |sim_mean - real_mean| <= real_sd. For success_rate the real mean is
     successes / trials of the real table and real_sd is the binomial sd sqrt(p(1-p)/n_real) (0 for
     15/15, so only an exact match is "within"); sim_sd is the same binomial sd of our rate.
+    Metrics are over successful trials, so the real n of a metric is the real successes (15, 14
+    and 14); the tests beside within_1sd are `add_tests`'s (Welch's t-test for a metric, Fisher's
+    exact test for the success rate).
 
     Args:
         trials: trials table.
@@ -297,8 +427,8 @@ def comparison_table(
         seed: bootstrap seed.
 
     Returns:
-        Rows (controller, shape, metric) with sim_*, real_*, within_1sd and seed_sim_* columns,
-        or None if no trial uses a Table I shape.
+        Rows (controller, shape, metric) with sim_*, real_*, within_1sd, `TEST_COLUMNS` and
+        seed_sim_* columns, or None if no trial uses a Table I shape.
     """
     subset = trials[trials["object_shape"].isin(TABLE1_SHAPES)]
     if subset.empty:
@@ -313,6 +443,7 @@ def comparison_table(
     )
     table = sim.merge(real, on=["shape", "metric"], how="left")
     table["within_1sd"] = (table["sim_mean"] - table["real_mean"]).abs() <= table["real_sd"]
+    table = add_tests(table, real_sample_sizes(), real_sample_sizes(timeouts_counted=True))
     table = table.merge(seed_sim, on=["shape", "metric"], how="left")
     return sort_shapes(table, ["controller", "shape"])
 

@@ -283,6 +283,14 @@ def test_comparison_within_1sd_against_reference(built):
         "real_mean",
         "real_sd",
         "within_1sd",
+        "real_n",
+        "test",
+        "welch_df",
+        "welch_p",
+        "diff_ci_low",
+        "diff_ci_high",
+        "sd_ratio",
+        "passes_05",
     ]
     assert len(table) == len(CONTROLLERS) * 3 * 4
     assert set(table["metric"]) == {

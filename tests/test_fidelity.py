@@ -209,3 +209,136 @@ def test_comparison_facts_name_matches_and_misses():
     text = fidelity.comparison_facts(comparison)
     assert "circle matches (210.0 vs 220.0, -0.4 sd)" in text
     assert "rectangle does not match (60.0 vs 295.4, -1.3 sd)" in text
+
+
+def test_welch_against_a_hand_computed_case():
+    """10 ± 2 (n 10) against 8 ± 3 (n 15): se^2 = 0.4 + 0.6 = 1, t = 2, Welch-Satterthwaite
+    df = 1 / (0.4^2 / 9 + 0.6^2 / 14) = 22.99; t_{0.975, 22.99} = 2.0687 (tables: 2.069 at 23)."""
+    out = stats.welch(10.0, 2.0, 10, 8.0, 3.0, 15)
+    df = 1 / (0.16 / 9 + 0.36 / 14)
+    assert out["welch_df"] == pytest.approx(df) and df == pytest.approx(22.99, abs=0.01)
+    from scipy import stats as scipy_stats
+
+    assert out["welch_p"] == pytest.approx(2 * scipy_stats.t.sf(2.0, df))
+    assert out["welch_p"] == pytest.approx(0.0575, abs=5e-4)  # t = 2 at 23 df
+    half = scipy_stats.t.ppf(0.975, df)
+    assert half == pytest.approx(2.0687, abs=5e-4)
+    assert (out["diff_ci_low"], out["diff_ci_high"]) == pytest.approx((2 - half, 2 + half))
+    assert np.isnan(stats.welch(1.0, 1.0, 1, 0.0, 1.0, 15)["welch_p"])
+
+
+def test_two_proportions_fisher_and_newcombe():
+    """Newcombe (1998), Stat. Med. 17:873, example (a): 56/70 - 48/80, hybrid score interval
+    0.0524 to 0.3339; Fisher's p by hand from the hypergeometric distribution."""
+    out = stats.two_proportions(56, 70, 48, 80)
+    assert (out["diff_ci_low"], out["diff_ci_high"]) == pytest.approx((0.0524, 0.3339), abs=1e-4)
+    # 891/1000 against 15/15: the tables at least as extreme as the observed one.
+    from math import comb
+
+    k, n1, n2, total = 891 + 15, 1000, 15, 1015
+
+    def prob(a):  # a successes in the first row
+        return comb(n1, a) * comb(n2, k - a) / comb(total, k)
+
+    observed = prob(891)
+    p = sum(prob(a) for a in range(k - n2, k + 1) if prob(a) <= observed * (1 + 1e-7))
+    assert stats.two_proportions(891, 1000, 15, 15)["welch_p"] == pytest.approx(p)
+
+
+def test_add_tests_on_comparison_rows():
+    rows = pd.DataFrame(
+        {
+            "shape": ["circle", "rectangle"],
+            "metric": ["time_s", "success_rate"],
+            "sim_mean": [210.0, 0.9],
+            "sim_sd": [50.0, np.sqrt(0.9 * 0.1 / 100)],
+            "sim_n": [200, 100],
+            "real_mean": [220.0, 14 / 15],
+            "real_sd": [26.3, 0.06],
+        }
+    )
+    out = stats.add_tests(rows, pd.Series({"circle": 15}), pd.Series({"rectangle": 15}))
+    assert list(out.columns[-len(stats.TEST_COLUMNS) :]) == list(stats.TEST_COLUMNS)
+    time, rate = out.iloc[0], out.iloc[1]
+    expected = stats.welch(210.0, 50.0, 200, 220.0, 26.3, 15)
+    assert time["test"] == "welch" and time["real_n"] == 15
+    assert time["welch_p"] == pytest.approx(expected["welch_p"])
+    assert time["sd_ratio"] == pytest.approx(50.0 / 26.3)
+    assert time["passes_05"] == (expected["welch_p"] >= 0.05)
+    assert rate["test"] == "fisher_exact" and np.isnan(rate["sd_ratio"])
+    assert rate["welch_p"] == pytest.approx(stats.two_proportions(90, 100, 14, 15)["welch_p"])
+
+
+def test_edge_radius_is_the_centre_to_boundary_distance_of_the_simulated_polygon():
+    """Against the polygons the simulator builds (mjx_swarm.shapes, numpy only): the smallest
+    distance from the centre of mass to an edge line."""
+    from mjx_swarm import shapes
+
+    for shape in ("square", "rectangle", "triangle", "scalene_triangle", "pentagon"):
+        v = shapes.object_polygon(shape, 0.8, shapes.DEFAULT_RECTANGLE_ASPECT)
+        e = np.roll(v, -1, axis=0) - v
+        n = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.linalg.norm(e, axis=1, keepdims=True)
+        inner = np.min(np.abs(np.sum(n * v, axis=1)))
+        assert np.max(np.linalg.norm(v, axis=1)) == pytest.approx(0.4)  # size: swept diameter
+        got = fidelity.edge_radius(shape, 0.8, shapes.DEFAULT_RECTANGLE_ASPECT)
+        assert got == pytest.approx(inner), shape
+    assert fidelity.edge_radius("circle", 0.4, 1.0) == 0.2
+    # Table I: the rectangle's half width 13.5 / 2 cm, the triangle's 12 cm to its hypotenuse.
+    rect = fidelity.edge_radius("rectangle", np.hypot(0.585, 0.135), 13.5 / 58.5)
+    assert rect == pytest.approx(0.0675)
+    assert fidelity.edge_radius("scalene_triangle", 2 * np.sqrt(0.1825), 1.0) == pytest.approx(0.12)
+
+
+def geometry(trials: pd.DataFrame) -> pd.DataFrame:
+    """make_trials with the columns a path efficiency is recomputed from."""
+    rng = np.random.default_rng(5)
+    size = trials["object_shape"].map({"circle": 0.4, "scalene_triangle": 0.8544, "rectangle": 0.6})
+    trials = trials.assign(
+        object_size_m=size,
+        object_aspect=13.5 / 58.5,
+        goal_distance_m=2.5,
+        goal_radius_m=0.1,
+        path_length_m=rng.uniform(2.4, 4.0, len(trials)),
+    )
+    mp = (2.5 - 0.1 - size / 2).to_numpy().astype(np.float32)
+    pe = mp / trials["path_length_m"].to_numpy().astype(np.float32)
+    return trials.assign(path_efficiency=np.where(trials["success"], pe, np.nan))
+
+
+def test_convention_table_equals_independent_pandas():
+    trials = geometry(make_trials({"dt_s": [0.01]}))
+    table = fidelity.convention_table(trials)
+    assert len(table) == 2 * 3 * 4 * 2
+    real = pd.read_csv(stats.REFERENCE_DIR / stats.REAL_TABLE1, comment="#").set_index("shape")
+    half_width = 0.3 * (13.5 / 58.5) / np.sqrt(1 + (13.5 / 58.5) ** 2)
+    edge = {"circle": 0.2, "scalene_triangle": 0.12, "rectangle": half_width}
+    for r in table.itertuples():
+        cell = trials[(trials["controller"] == r.controller) & (trials["object_shape"] == r.shape)]
+        cell = cell[cell["status"] != "diverged"]
+        if r.metric == "path_efficiency_edge":
+            x = (2.4 - edge[r.shape]) / cell["path_length_m"]
+        else:
+            x = cell[r.metric].astype(float)
+        ok = cell["status"] == "success"
+        if r.trials == "successful":
+            x, n_real = x[ok], real.loc[r.shape, "successes"]
+        else:
+            if r.metric.startswith("path_efficiency"):
+                x = x.where(ok, 0.0)
+            n_real = 15
+        column = {"time_s": "time_mean_s", "angular_error_deg": "ae_mean_deg"}.get(
+            r.metric, "path_eff_mean"
+        )
+        assert r.real_mean == real.loc[r.shape, column] and r.real_n == n_real
+        assert (r.sim_n, r.sim_mean, r.sim_sd) == pytest.approx(
+            (len(x), x.mean(), x.std(ddof=1)), rel=1e-6
+        )
+        expected = stats.welch(x.mean(), x.std(ddof=1), len(x), r.real_mean, r.real_sd, n_real)
+        assert r.welch_p == pytest.approx(expected["welch_p"], rel=1e-5)
+        assert r.sd_ratio == pytest.approx(x.std(ddof=1) / r.real_sd, rel=1e-6)
+    # The timed-out trials' time is in the counted mean (600 s), not in the successful one.
+    rows = table.set_index(["controller", "shape", "metric", "trials"])
+    assert (
+        rows.loc[("seed", "circle", "time_s", "timeouts_counted"), "sim_mean"]
+        > rows.loc[("seed", "circle", "time_s", "successful"), "sim_mean"]
+    )
