@@ -94,3 +94,104 @@ def test_dt_convergence_csv_recomputes_from_the_paired_trials(trials):
     np.testing.assert_allclose([r.rel_ci_low, r.rel_ci_high],
                                [ratio - 1 - half, ratio - 1 + half], rtol=1e-9, atol=1e-12)
     assert r.shown_within_2pct == (-0.02 < ratio - 1 - half and ratio - 1 + half < 0.02)
+
+
+def _wilson(k, n, z=1.959963984540054):
+  p = k / n
+  centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+  half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+  return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _check_tests(r, x, real_mean, real_sd, real_n):
+  """One comparison row's test columns against Welch written out (scipy for the t law)."""
+  from scipy import stats as ss
+  v1, v2 = x.var(ddof=1) / len(x), real_sd**2 / real_n
+  df = (v1 + v2)**2 / (v1**2 / (len(x) - 1) + v2**2 / (real_n - 1))
+  t = (x.mean() - real_mean) / np.sqrt(v1 + v2)
+  half = ss.t.ppf(0.975, df) * np.sqrt(v1 + v2)
+  assert r.real_n == real_n and r.test == "welch"
+  np.testing.assert_allclose([r.welch_df, r.welch_p, r.sd_ratio], [df, 2 * ss.t.sf(abs(t), df),
+                             x.std(ddof=1) / real_sd], rtol=1e-6)
+  np.testing.assert_allclose([r.diff_ci_low, r.diff_ci_high],
+                             [x.mean() - real_mean - half, x.mean() - real_mean + half],
+                             rtol=1e-6, atol=1e-9)
+  assert r.passes_05 == (r.welch_p >= 0.05)
+
+
+def test_comparison_csv_tests_recompute_from_the_trials(trials):
+  """welch_p, diff_ci_*, sd_ratio, passes_05 of comparison.csv: Welch's t-test of the
+  successful trials against the real mean, sd and successes; Fisher's exact test and Newcombe's
+  interval for the success rate."""
+  from scipy import stats as ss
+  table = pd.read_csv(RESULTS / "comparison.csv")
+  real = pd.read_csv(REAL, comment="#").set_index("shape")
+  for (controller, shape), cell in trials.groupby(["controller", "object_shape"]):
+    rows = table[(table["controller"] == controller) & (table["shape"] == shape)]
+    rows = rows.set_index("metric")
+    ok = cell[cell.status == "success"]
+    for metric, (column, mean_col, sd_col) in METRICS.items():
+      _check_tests(rows.loc[metric], ok[column].to_numpy(np.float64), real.loc[shape, mean_col],
+                   real.loc[shape, sd_col], real.loc[shape, "successes"])
+    r = rows.loc["success_rate"]
+    k, n = int((cell.status == "success").sum()), int((cell.status != "diverged").sum())
+    k2, n2 = int(real.loc[shape, "successes"]), int(real.loc[shape, "trials"])
+    p = ss.fisher_exact([[k, n - k], [k2, n2 - k2]]).pvalue
+    (l1, u1), (l2, u2) = _wilson(k, n), _wilson(k2, n2)
+    d = k / n - k2 / n2
+    assert r.test == "fisher_exact" and r.real_n == n2 and np.isnan(r.sd_ratio)
+    np.testing.assert_allclose([r.welch_p, r.diff_ci_low, r.diff_ci_high],
+                               [p, d - np.hypot(k / n - l1, u2 - k2 / n2),
+                                d + np.hypot(u1 - k / n, k2 / n2 - l2)], rtol=1e-9)
+    assert r.passes_05 == (p >= 0.05)
+  metrics = table[table.metric != "success_rate"]
+  passing = metrics[metrics.passes_05]
+  # The issue's count under Welch: 3 of the 18 metric cells.
+  assert len(metrics) == 18 and len(passing) == 3
+
+
+def test_path_efficiency_recomputes_exactly(trials):
+  """The stored path_efficiency is (goal distance - goal radius - size / 2) / path length, in
+  float32 as mjx_swarm.metrics computes it, bit for bit."""
+  mp = (trials.goal_distance_m - trials.goal_radius_m - trials.object_size_m / 2).to_numpy()
+  pe = mp.astype(np.float32) / trials.path_length_m.to_numpy().astype(np.float32)
+  pe = np.where(trials.status == "success", pe, np.nan).astype(np.float32)
+  np.testing.assert_array_equal(pe, trials.path_efficiency.to_numpy())
+  assert trials.goal_waypoints.isna().all()
+
+
+def test_comparison_conventions_csv_recomputes_from_the_trials(trials):
+  """Timeouts counted (time at the timeout, PE 0, the whole trial's angular error; real n 15)
+  and the edge radius (circle 20 cm; triangle 12 cm, its centroid to the hypotenuse; rectangle
+  half its 13.5 cm width)."""
+  table = pd.read_csv(RESULTS / "comparison_conventions.csv")
+  real = pd.read_csv(REAL, comment="#").set_index("shape")
+  assert len(table) == 6 * 4 * 2
+  edge = {"circle": 0.2, "scalene_triangle": 0.12, "rectangle": 0.0675}
+  for r in table.itertuples():
+    cell = trials[(trials.controller == r.controller) & (trials.object_shape == r.shape)]
+    cell = cell[cell.status != "diverged"]
+    ok = (cell.status == "success").to_numpy()
+    if r.metric == "path_efficiency_edge":
+      mp = np.float32(2.5 - 0.1 - edge[r.shape])
+      x = mp / cell.path_length_m.to_numpy().astype(np.float32)
+      mean_col, sd_col = "path_eff_mean", "path_eff_sd"
+    else:
+      column, mean_col, sd_col = METRICS[r.metric]
+      x = cell[column].to_numpy(np.float64)
+    if r.trials == "successful":
+      x, n_real = x[ok], real.loc[r.shape, "successes"]
+    else:
+      assert r.trials == "timeouts_counted"
+      if r.metric.startswith("path_efficiency"):
+        x = np.where(ok, x, 0.0)
+      else:
+        assert (cell.time_s[~ok] >= cell.timeout_s[~ok]).all() if r.metric == "time_s" else True
+      n_real = real.loc[r.shape, "trials"]
+    x = np.asarray(x, np.float64)
+    assert r.sim_n == len(x)
+    np.testing.assert_allclose([r.sim_mean, r.sim_sd, r.sim_median],
+                               [x.mean(), x.std(ddof=1), np.median(x)], rtol=1e-6)
+    assert (r.real_mean, r.real_sd) == (real.loc[r.shape, mean_col], real.loc[r.shape, sd_col])
+    assert r.within_1sd == (abs(x.mean() - r.real_mean) <= r.real_sd)
+    _check_tests(r, x, r.real_mean, r.real_sd, n_real)
