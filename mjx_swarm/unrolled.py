@@ -25,7 +25,7 @@ import threading
 import jax
 import jax.numpy as jnp
 
-CHECKED_MJX = ("3.17.",)  # mujoco-mjx versions whose solver this mirrors
+CHECKED_MJX = ("3.17.", "4.1.")  # mujoco-mjx versions whose solver this mirrors
 _LOCK = threading.RLock()  # the patch is module state: one tracing thread holds it at a time
 
 
