@@ -8,7 +8,9 @@
 - angular_error_deg: sum of |d theta| of the object (the dissertation's definition).
 - net_rotation_deg: the object's net orientation change, end minus start.
 - share_<behaviour>: fraction of active robot-time spent in each behaviour.
-- diverged: NaN/inf in the physics state, or the object or a robot left the arena.
+- diverged: NaN/inf in the physics state (which every engine also sets when its own instability
+  signal fires: MuJoCo's BADQPOS/BADQVEL/BADQACC warnings, Warp's BADQACC flag), or the object or
+  a robot left the arena. A diverged trial's metrics are NaN; ``diverged_at_s`` says when.
 - n_failed: robots failed by a fault (``fault_fraction``) by the end of the trial.
 """
 
@@ -100,9 +102,10 @@ def to_table(m: Metrics, p: params_lib.Params) -> dict[str, np.ndarray]:
   with np.errstate(invalid="ignore", divide="ignore"):
     eff = np.where(success, np.asarray(p.min_path) / np.maximum(m.path_len, 1e-12), np.nan)
     shares = m.behaviour_steps / m.behaviour_steps.sum(axis=1, keepdims=True)
+  t = m.steps * control_dt
   cols = dict(
       status=status.astype(object), success=success,
-      time_s=m.steps * control_dt,
+      time_s=t,
       path_efficiency=eff, path_length_m=m.path_len.astype(np.float64),
       angular_error_deg=np.degrees(m.ang_err.astype(np.float64)),
       net_rotation_deg=np.degrees(m.net_rot.astype(np.float64)),
@@ -110,4 +113,10 @@ def to_table(m: Metrics, p: params_lib.Params) -> dict[str, np.ndarray]:
   )
   for k, name in enumerate(controller.BEHAVIOURS):
     cols[f"share_{name}"] = shares[:, k]
+  # A diverged trial's numbers are those of a broken state: never averaged, NaN (the status
+  # says why), and the control step at which it diverged is kept.
+  for key in ("time_s", "path_efficiency", "path_length_m", "angular_error_deg",
+              "net_rotation_deg", *(f"share_{name}" for name in controller.BEHAVIOURS)):
+    cols[key] = np.where(diverged, np.nan, cols[key])
+  cols["diverged_at_s"] = np.where(diverged, t, np.nan)
   return cols

@@ -20,6 +20,10 @@ from mjx_swarm.engines import batch, pool, step
 from mjx_swarm.engines.step import control_step, hold_stopped, record_frame
 
 NAME = "mujoco"
+# MuJoCo's own instability signals: the warning counters that rise when it finds a NaN, an
+# infinity or a huge value in qpos, qvel or qacc (and then resets the arena, as if nothing was).
+UNSTABLE = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                              mujoco.mjtWarning.mjWARN_BADQACC)]
 
 
 class MujocoStepper:
@@ -65,6 +69,7 @@ class MujocoStepper:
             jax.vmap(lambda k, q, pp: step.one_carry(static, k, q, pp))(keys, qpos, p), carry))
     self._frame = jax.jit(jax.vmap(lambda c, q: record_frame(static, c, q)))
     self._carry = batch.init_carry(padded, static)
+    self._unstable = self._unstable_counts()
     tc = time.perf_counter()
     self._control()  # compiles; the carry it returns is discarded
     self.compile_s = time.perf_counter() - tc
@@ -77,6 +82,7 @@ class MujocoStepper:
     slots, ids = np.asarray(slots), np.asarray(ids)
     h = self._host
     self.batch.reset(ids=slots, stage=mujoco.mjtStage.mjSTAGE_NONE)
+    self._unstable[slots] = self._unstable_counts()[slots]
     for key in ("keys", "qpos0"):
       h[key][slots] = getattr(source, key)[ids]
     jax.tree_util.tree_map(lambda dst, src: dst.__setitem__(slots, np.asarray(src)[ids]),
@@ -116,14 +122,22 @@ class MujocoStepper:
                            saved["carry"])
     self._carry = jax.tree_util.tree_map(jnp.asarray, carry)
 
+  def _unstable_counts(self) -> np.ndarray:
+    """(n,) how often MuJoCo has flagged each arena's state as unstable (``UNSTABLE``)."""
+    return np.asarray(self.batch.warning)[:, UNSTABLE, 1].sum(axis=1)
+
   def _substeps(self, live, nstep):
+    bad = []
     try:
       self.batch.step(ids=live, nstep=nstep)
-    except mujoco.batch.SimulationError:
-      # The engine gave up on an arena (it would reset it): poison its state so that the
-      # metrics record the divergence instead of a silent restart.
+    except mujoco.batch.SimulationError:  # the engine gave up on an arena
       bad = [i for i in live if self.batch.error(int(i))]
-      self.qpos[bad] = np.nan
+    counts = self._unstable_counts()
+    bad = np.union1d(bad, np.flatnonzero(counts > self._unstable)).astype(int)
+    self._unstable = counts
+    # MuJoCo resets an unstable arena and carries on: poison its state instead, so that the
+    # metrics record the divergence at this control step rather than a silent restart.
+    self.qpos[bad] = np.nan
 
   def _control(self):
     q = jnp.asarray(self.qpos[self._pad], jnp.float32)

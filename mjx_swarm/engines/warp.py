@@ -66,7 +66,7 @@ def _overflow_bits():
           | O.EPA_HORIZON)
   # Tolerance 0 runs every solver iteration, by design: not an overflow, and not worth a print.
   quiet = int(O.ALL) & ~int(O.ITERATIONS | O.LS_ITERATIONS)
-  return int(lost), quiet
+  return int(lost), quiet, int(O.BADQACC)
 
 
 class WarpImpl:
@@ -79,7 +79,7 @@ class WarpImpl:
     if not available():
       raise RuntimeError("the mjx-warp engine needs warp-lang: pip install -e '.[warp]' "
                          "(or '.[cuda]' on a GPU)")
-    self.lost, self.warn = _overflow_bits()
+    self.lost, self.warn, self.unstable = _overflow_bits()
 
   def put_model(self, m: mujoco.MjModel):
     from mujoco import mjx
@@ -98,8 +98,12 @@ class WarpImpl:
     return (data._impl.overflow & self.lost) != 0
 
   def after_step(self, data):
-    """Clears the overflow mask (sticky in Warp), so each control step reports its own."""
-    return data.replace(_impl=data._impl.replace(overflow=jnp.zeros_like(data._impl.overflow)))
+    """One arena after its substeps: a state Warp flagged unstable (NaN, infinite or huge qacc)
+    becomes NaN, so the metrics record the divergence at this control step; then the overflow
+    mask (sticky in Warp) is cleared, so each control step reports its own."""
+    bad = (data._impl.overflow & self.unstable) != 0
+    return data.replace(qpos=jnp.where(bad, jnp.nan, data.qpos),
+                        _impl=data._impl.replace(overflow=jnp.zeros_like(data._impl.overflow)))
 
   def check_devices(self, devices) -> list:
     devices = list(devices)
