@@ -160,6 +160,13 @@ def _fmt(v, spec: str, none: str = "-") -> str:
   return none if not math.isfinite(v) else format(v, spec)
 
 
+def outcome(res: dict) -> str:
+  """A trial's outcome in a few words, for a title: "success at 91.0 s", "timeout at 600.0 s"."""
+  status = str(res.get("status", "")) or "done"
+  at = res.get("diverged_at_s") if status == "diverged" else res.get("time_s")
+  return f"{status} at {_fmt(at, '.1f')} s"
+
+
 def results_lines(res: dict) -> list[str]:
   """The results of a trial as text: status, time, path efficiency, angular error."""
   status = str(res.get("status", "")).upper() or "DONE"
@@ -286,18 +293,22 @@ def _draw_header(d: ImageDraw.ImageDraw, geom: Geometry, frame: dict, k: int) ->
            f"ang. err {_fmt(np.degrees(float(np.asarray(frame['ang_err']))), '.1f')} deg")
   d.text((pad, pad), line1, fill=TEXT, font=font)
   d.text((pad, 2 * pad + fpx * k), line2, fill=TEXT, font=font)
-  # Legend at the right of the first line, if there is room for it.
+  # Legends at the right of each line, if there is room: robot behaviours on the first, what
+  # the object and the goal look like on the second.
   sw = fpx * k
-  items = [(behaviour_colour_of(n), text) for n, text in LEGEND]
-  widths = [sw + pad + d.textlength(text, font=font) + 3 * pad for _, text in items]
-  x = geom.width * k - pad - sum(widths)
-  if x < pad + d.textlength(line1, font=font) + 2 * pad:
-    return
-  for (colour, text), wd in zip(items, widths, strict=True):
-    d.rectangle([x, pad + sw // 6, x + sw * 2 // 3, pad + sw * 5 // 6], fill=colour,
-                outline=ROBOT_EDGE)
-    d.text((x + sw * 2 // 3 + pad, pad), text, fill=TEXT, font=font)
-    x += wd
+  rows = ((pad, line1, [(behaviour_colour_of(n), ROBOT_EDGE, "rect", t) for n, t in LEGEND]),
+          (2 * pad + fpx * k, line2, [(OBJECT_FILL, OBJECT_EDGE, "rect", "object"),
+                                      (GOAL_FILL, GOAL_EDGE, "disc", "goal")]))
+  for y, line, items in rows:
+    widths = [sw + pad + d.textlength(text, font=font) + 3 * pad for *_, text in items]
+    x = geom.width * k - pad - sum(widths)
+    if x < pad + d.textlength(line, font=font) + 2 * pad:
+      continue
+    for (fill, edge, mark, text), wd in zip(items, widths, strict=True):
+      box = [x, y + sw // 6, x + sw * 2 // 3, y + sw * 5 // 6]
+      (d.ellipse if mark == "disc" else d.rectangle)(box, fill=fill, outline=edge)
+      d.text((x + sw * 2 // 3 + pad, y), text, fill=TEXT, font=font)
+      x += wd
 
 
 def _draw_results(d: ImageDraw.ImageDraw, geom: Geometry, res: dict, k: int) -> None:
@@ -348,7 +359,7 @@ def frame_of(recording: dict, i: int, arena: int) -> dict:
 
 def results_row(table: dict, arena: int) -> dict:
   return {k: table[k][arena] for k in ("status", "time_s", "path_efficiency",
-                                       "angular_error_deg")}
+                                       "angular_error_deg", "diverged_at_s") if k in table}
 
 
 def iter_frames(geoms: Sequence[Geometry], recording: dict, table: dict, *,
@@ -446,6 +457,19 @@ class Job:
   labels: list[str]
   n_slots: int | None = None
   expected: list[dict] | None = None  # the results table's rows, when replaying
+
+
+FIRST_SUCCESS_SEARCH = 8  # trials tried for a default render that shows the transport working
+
+
+def first_success(s: config.Scenario, seed: int, point: int,
+                  n: int = FIRST_SUCCESS_SEARCH) -> int | None:
+  """The first of trials 0..n-1 of ``s`` (as ``run`` seeds them) that succeeds, or None; run
+  as one batch on the CPU engine without recording."""
+  from mjx_swarm import api
+  df, _ = api.run_trials([s] * n, [point] * n, list(range(n)), seed, backend="mujoco")
+  ok = df.index[df["status"] == "success"]
+  return None if not len(ok) else int(df.loc[ok[0], "trial"])
 
 
 def job_from_scenario(s: config.Scenario, seed: int, point: int, trials: Sequence[int]) -> Job:

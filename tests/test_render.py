@@ -172,3 +172,41 @@ def test_scenario_of_row_reads_polygon_vertices():
   assert render.scenario_of_row(row) == s
   row = pd.Series(config.Scenario().as_row())
   assert render.scenario_of_row(row) == config.Scenario()
+
+
+TRANSPORT = dict(n_robots=3, arena_width_m=1.6, arena_height_m=1.0, goal_distance_m=0.8,
+                 object_size_m=0.2, init_x_min_m=-0.3, init_x_max_m=0.1, init_y_min_m=-0.35,
+                 init_y_max_m=0.35, timeout_s=40.0, object_density_kg_m2=1.0)
+
+
+@pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")
+def test_default_render_shows_the_first_successful_trial(tmp_path, capsys):
+  """Without --trial, render shows the first of trials 0-7 that succeeds, and says so; the
+  title names its outcome."""
+  s = config.make(**TRANSPORT)
+  df, _ = api.run_trials([s] * 8, [0] * 8, list(range(8)), 0, backend="mujoco")
+  first = int(df.trial[df.status == "success"].iloc[0])
+  assert first > 0  # trial 0 times out: the default must look past it
+  assert render.first_success(s, 0, 0) == first
+  args = [f"--{k.replace('_', '-')}={v}" for k, v in TRANSPORT.items()]
+  rc = cli.main(["render", *args, "--every", "10", "--hold", "0", "--out", str(tmp_path)])
+  assert rc == 0
+  out = capsys.readouterr()
+  assert (tmp_path / f"render_p0_t{first}.mp4").exists()
+  assert f"rendering trial {first}, the first of trials 0-7 that succeeds" in out.err
+  time_s = float(df.time_s[df.trial == first].iloc[0])
+  assert f"point 0 trial {first}: SUCCESS" in out.out
+  assert render.outcome(dict(status="success", time_s=time_s)) == f"success at {time_s:.1f} s"
+  assert render.outcome(dict(status="diverged", time_s=np.nan, diverged_at_s=3.0)) == (
+      "diverged at 3.0 s")
+
+
+def test_header_legend_names_the_object_and_the_goal(trial):
+  """The header's second line carries a legend: a box in the object's colour and a disc in the
+  goal's, beside the words."""
+  s, _, result, geom = trial
+  frame = {k: v[0, 0] for k, v in result.recording.items()}
+  img = render.draw_frame(geom, frame, np.zeros((0, 2)), supersample=1)
+  band = img[: geom.header].reshape(-1, 3)
+  for colour in (render.OBJECT_FILL, render.GOAL_FILL):
+    assert (band == np.asarray(colour, np.uint8)).all(axis=1).sum() > 10, colour

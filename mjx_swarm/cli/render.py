@@ -24,7 +24,10 @@ def register(sub) -> None:
   p.add_argument("--seed", type=int, default=0, help="seed of the run (trial seeds derive from "
                  "seed, point and trial, as in `mjx-swarm run`)")
   p.add_argument("--point", type=int, default=0, help="point id (default 0)")
-  p.add_argument("--trial", type=int, default=0, help="(first) trial id to render (default 0)")
+  p.add_argument("--trial", type=int, default=None,
+                 help="(first) trial id to render (default: with --results, 0; else the first "
+                 f"of trials 0-{render.FIRST_SUCCESS_SEARCH - 1} that succeeds, so the default "
+                 "shows the transport working)")
   n = p.add_mutually_exclusive_group()
   n.add_argument("--trials", type=int, default=None,
                  help="render this many trials (trial .. trial+N-1), tiled in a near-square grid")
@@ -69,8 +72,21 @@ def cmd_render(args) -> int:
     raise config.ScenarioError(f"--hold: 0 to 3600 s, got {args.hold}")
   config.check_seed("--seed", args.seed)
   config.check_int("--point", args.point, 0)
-  config.check_int("--trial", args.trial, 0)
+  if args.trial is not None:
+    config.check_int("--trial", args.trial, 0)
   store.check_writable(args.out)
+  if args.trial is None and args.results is None and n == 1:
+    scenario = scenario_from_args(args)
+    args.trial = render.first_success(scenario, args.seed, args.point)
+    if args.trial is None:
+      print(f"none of trials 0-{render.FIRST_SUCCESS_SEARCH - 1} succeeds; rendering trial 0",
+            file=sys.stderr)
+      args.trial = 0
+    else:
+      print(f"rendering trial {args.trial}, the first of trials 0-"
+            f"{render.FIRST_SUCCESS_SEARCH - 1} that succeeds (--trial picks another)",
+            file=sys.stderr)
+  args.trial = 0 if args.trial is None else args.trial
   trials = list(range(args.trial, args.trial + n))
   if args.results is not None:
     given = _scenario_options_given(args) + (["--scenario"] if args.scenario else [])
@@ -95,8 +111,10 @@ def _render(args, job: render.Job, n: int, rows: int, cols: int, trials: list[in
   width = args.width or (640 if n == 1 else max(240, 1280 // cols // 16 * 16))
   hold = round(args.hold * args.fps)
   result = render.simulate(job, args.every)
-  geoms = [render.geometry(s, width, label)
-           for s, label in zip(job.scenarios, job.labels, strict=True)]
+  # The title names each trial's outcome ("point 0 trial 3: success at 91.0 s").
+  outcomes = [render.outcome(render.results_row(result.table, a)) for a in range(n)]
+  geoms = [render.geometry(s, width, f"{label}: {what}")
+           for s, label, what in zip(job.scenarios, job.labels, outcomes, strict=True)]
   seen = dict(n=0, last=None)
 
   def counted(frames):
