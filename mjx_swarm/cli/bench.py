@@ -34,9 +34,17 @@ def _names(text: str) -> list[str]:
 
 
 def register(sub) -> None:
-  p = sub.add_parser("bench", help="throughput of MJX batches and of the CPU MuJoCo baseline")
-  p.add_argument("--robots", type=_ints, default=[5, 20, 50, 100])
-  p.add_argument("--batch", type=_ints, default=[256, 1024, 4096, 16384, 65536])
+  p = sub.add_parser(
+      "bench", help="throughput of the MJX engines and of the CPU MuJoCo baseline",
+      description="Times control steps of the Table I circle scenario from states --warmup-s "
+      "simulated seconds into trials, on the MJX engines (mjx-warp, mjx) at each batch size and "
+      "on MuJoCo's C engine on every CPU core, in one invocation; prints a row per case and "
+      "writes bench.json and summary.json.")
+  p.add_argument("--robots", type=_ints, default=[5, 20, 50, 100], metavar="N,M",
+                 help="robot counts, a comma list (default: 5,20,50,100)")
+  p.add_argument("--batch", type=_ints, default=[256, 1024, 4096, 16384, 65536], metavar="B,C",
+                 help="MJX batch sizes (arenas), a comma list (default: "
+                 "256,1024,4096,16384,65536)")
   p.add_argument("--steps", type=int, default=20, help="control steps per timed case")
   p.add_argument("--cpu-batch", type=int, default=64, help="arenas of the CPU baseline")
   p.add_argument("--warmup-s", type=float, default=60.0,

@@ -75,17 +75,7 @@ def cmd_render(args) -> int:
   if args.trial is not None:
     config.check_int("--trial", args.trial, 0)
   store.check_writable(args.out)
-  if args.trial is None and args.results is None and n == 1:
-    scenario = scenario_from_args(args)
-    args.trial = render.first_success(scenario, args.seed, args.point)
-    if args.trial is None:
-      print(f"none of trials 0-{render.FIRST_SUCCESS_SEARCH - 1} succeeds; rendering trial 0",
-            file=sys.stderr)
-      args.trial = 0
-    else:
-      print(f"rendering trial {args.trial}, the first of trials 0-"
-            f"{render.FIRST_SUCCESS_SEARCH - 1} that succeeds (--trial picks another)",
-            file=sys.stderr)
+  search = args.trial is None and args.results is None and n == 1
   args.trial = 0 if args.trial is None else args.trial
   trials = list(range(args.trial, args.trial + n))
   if args.results is not None:
@@ -101,9 +91,25 @@ def cmd_render(args) -> int:
       print(f"error: {e}", file=sys.stderr)
       return 2
   else:
-    job = render.job_from_scenario(scenario_from_args(args), args.seed, args.point, trials)
-  with store.open_folder(args.out, "render"):
+    scenario = scenario_from_args(args)
+    job = render.job_from_scenario(scenario, args.seed, args.point, trials)
+  with store.open_folder(args.out, "render"):  # claimed before anything is simulated
+    if search:
+      trials = [_first_success(scenario, args.seed, args.point)]
+      job = render.job_from_scenario(scenario, args.seed, args.point, trials)
     return _render(args, job, n, rows, cols, trials)
+
+
+def _first_success(scenario, seed: int, point: int) -> int:
+  """The trial a plain ``render`` shows: the first of trials 0-7 that succeeds, else 0."""
+  last = render.FIRST_SUCCESS_SEARCH - 1
+  trial = render.first_success(scenario, seed, point)
+  if trial is None:
+    print(f"none of trials 0-{last} succeeds; rendering trial 0", file=sys.stderr)
+    return 0
+  print(f"rendering trial {trial}, the first of trials 0-{last} that succeeds (--trial picks "
+        "another)", file=sys.stderr)
+  return trial
 
 
 def _render(args, job: render.Job, n: int, rows: int, cols: int, trials: list[int]) -> int:
