@@ -20,6 +20,7 @@ import numpy as np
 
 from mjx_swarm import config, rollout
 from mjx_swarm.engines import mjx as mjx_engine
+from mjx_swarm.engines import warp as warp_engine
 
 
 def _scenario(n_robots: int, **kw) -> config.Scenario:
@@ -91,6 +92,12 @@ def bench_mjx(n_robots: int, batch: int, steps: int, unroll: bool | None = None,
   mem = jax.devices()[0].memory_stats() or {}
   n_phys = batch * steps * s.substeps
   name = "mjx-unrolled" if unroll else backend
+  held = {}
+  if backend == warp_engine.NAME:  # what naconmax is sized against, per world
+    held = {f"warp_{k}_per_world": v / batch for k, v in
+            warp_engine.contacts_held(state[0]).items()}
+    held["warp_contacts_per_world_budget"] = warp_engine.contacts_per_world(
+        prep.static.n_slots, prep.static.n_obstacles)
   return dict(backend=name, warmup_s=_warm_s(warm, s),
               device=jax.devices()[0].device_kind, n_robots=n_robots,
               batch=batch, steps=steps, substeps=s.substeps, wall_s=wall, compile_s=compile_s,
@@ -100,7 +107,7 @@ def bench_mjx(n_robots: int, batch: int, steps: int, unroll: bool | None = None,
               sim_s_per_wall_s=batch * steps * s.substeps * s.dt_s / wall,
               peak_bytes=mem.get("peak_bytes_in_use"),
               contact_overflow_steps=int(np.asarray(state[1].overflow).sum()),
-              diverged=int(np.asarray(state[1].m.diverged).sum()))
+              diverged=int(np.asarray(state[1].m.diverged).sum()), **held)
 
 
 def bench_mujoco(n_robots: int, batch: int, steps: int, physics_only: bool = False,

@@ -32,6 +32,8 @@ def test_bench_times_the_warp_engine(tmp_path):
   rows = json.loads((tmp_path / "bench.json").read_text())["rows"]
   assert [r["backend"] for r in rows] == ["mjx-warp"]
   assert rows[0]["arena_steps_per_s"] > 0 and rows[0]["contact_overflow_steps"] == 0
+  held = rows[0]["warp_contacts_per_world"]
+  assert 0 < held <= rows[0]["warp_contacts_per_world_budget"]
   summary = json.loads((tmp_path / "summary.json").read_text())
   assert summary["backend"] is None  # no 20-robot row: nothing to rank
 

@@ -113,11 +113,11 @@ class WarpImpl:
     return devices[:1]
 
 
-def touching(static: params_lib.Static, data) -> np.ndarray:
-  """Contacts held and broadphase candidates over all worlds of a Warp batch (host ints), to size
-  ``naconmax`` from measured maxima."""
-  return np.asarray([int(np.asarray(data._impl.nacon).max()),
-                     int(np.asarray(data._impl.ncollision).max())])
+def contacts_held(data) -> dict:
+  """Contacts a Warp batch holds now and its broadphase candidates, over all worlds (host ints):
+  the measured maxima that ``naconmax`` is sized against."""
+  return dict(contacts=int(np.asarray(data._impl.nacon).max()),
+              candidates=int(np.asarray(data._impl.ncollision).max()))
 
 
 def data_bytes(m: mujoco.MjModel) -> int:
