@@ -358,7 +358,7 @@ def frame_of(recording: dict, i: int, arena: int) -> dict:
 
 
 def results_row(table: dict, arena: int) -> dict:
-  return {k: table[k][arena] for k in ("status", "time_s", "path_efficiency",
+  return {k: table[k][arena] for k in ("status", "time_s", "path_efficiency", "path_length_m",
                                        "angular_error_deg", "diverged_at_s") if k in table}
 
 
@@ -457,6 +457,7 @@ class Job:
   labels: list[str]
   n_slots: int | None = None
   expected: list[dict] | None = None  # the results table's rows, when replaying
+  backend: str = "mujoco"  # the engine: a replayed row's own, else the C engine
 
 
 FIRST_SUCCESS_SEARCH = 8  # trials tried for a default render that shows the transport working
@@ -542,16 +543,29 @@ def job_from_results(path: Path, point: int, trials: Sequence[int]) -> Job:
     scenarios.append(scenario_of_row(row))
     seeds.append(int(row["seed"]))
     labels.append(f"point {point} trial {t}")
-    expected.append({k: row[k] for k in ("status", "time_s") if k in row.index})
+    expected.append({k: row[k] for k in ("status", "time_s", "path_length_m",
+                                         "angular_error_deg") if k in row.index})
+  backend = str(df["backend"].iloc[0]) if "backend" in df.columns else "mujoco"
   return Job(scenarios=scenarios, seeds=seeds, labels=labels,
-             n_slots=int(df["n_robots"].max()), expected=expected)
+             n_slots=int(df["n_robots"].max()), expected=expected, backend=backend)
 
 
 def simulate(job: Job, every: int):
-  """Runs the job's arenas as one batch on the CPU engine, recording every ``every`` steps."""
+  """Runs the job's arenas as one batch on its engine, recording every ``every`` steps.
+
+  On an MJX engine a lone arena is padded to two, as ``sweep.replay`` pads it, so that a
+  replayed row computes what its sweep computed; the padding is neither recorded nor returned.
+  """
   from mjx_swarm import rollout
-  prep = rollout.prepare(job.scenarios, job.seeds, n_slots=job.n_slots)
-  return rollout.run(prep, backend="mujoco", record_every=max(1, int(every)))
+  n = len(job.scenarios)
+  pad = 1 if job.backend != "mujoco" and n == 1 else 0
+  prep = rollout.prepare(job.scenarios + job.scenarios[:pad], job.seeds + job.seeds[:pad],
+                         n_slots=job.n_slots)
+  res = rollout.run(prep, backend=job.backend, record_every=max(1, int(every)),
+                    record_arenas=n if pad else None)
+  if pad:
+    res = dataclasses.replace(res, table={k: v[:n] for k, v in res.table.items()})
+  return res
 
 
 def render_job(job: Job, *, every: int = 5, width: int = 640, grid=None, hold_frames: int = 0,

@@ -210,3 +210,23 @@ def test_header_legend_names_the_object_and_the_goal(trial):
   band = img[: geom.header].reshape(-1, 3)
   for colour in (render.OBJECT_FILL, render.GOAL_FILL):
     assert (band == np.asarray(colour, np.uint8)).all(axis=1).sum() > 10, colour
+
+
+@pytest.mark.slow
+def test_render_replays_a_warp_row_on_its_own_engine(tmp_path, capsys):
+  """A row of an mjx-warp run renders on mjx-warp (its backend column), padded as replay pads
+  it, to the row's own status and time."""
+  from mjx_swarm.engines import warp
+  if not warp.available():
+    pytest.skip("warp-lang is not installed")
+  s = config.make(**{**TRANSPORT, "timeout_s": 3.0})
+  df, _ = api.run_trials([s] * 2, [0] * 2, [0, 1], seed=3, backend="mjx-warp")
+  assert df.path_length_m[1] > 1e-4  # the row's metrics say which engine computed it
+  api.write_results(df, tmp_path / "res")
+  assert render.job_from_results(tmp_path / "res", 0, [1]).backend == "mjx-warp"
+  rc = cli.main(["render", "--results", str(tmp_path / "res"), "--point", "0", "--trial", "1",
+                 "--every", "10", "--hold", "0", "--gif", "--out", str(tmp_path / "video")])
+  captured = capsys.readouterr()
+  assert rc == 0, captured.err
+  assert "warning" not in captured.err, captured.err  # the replay matched the row
+  assert (tmp_path / "video" / "render_p0_t1.gif").exists()

@@ -287,7 +287,7 @@ def test_sigterm_stops_a_sweep_like_ctrl_c(tmp_path):
   import sys
   text = (GRID.replace('name = "grid"', 'name = "term"').replace("trials = 2", "trials = 20")
           .replace("trajectory_trials = 1", "trajectory_trials = 0")
-          .replace("timeout_s = 4.0", "timeout_s = 20.0"))  # runs well past the first write
+          .replace("timeout_s = 4.0", "timeout_s = 60.0"))  # runs well past the first write (10 s)
   path = write(tmp_path, text)
   out = tmp_path / "out"
   cmd = [sys.executable, "-m", "mjx_swarm.cli", "sweep", str(path), "--out", str(out),

@@ -140,8 +140,9 @@ def _render(args, job: render.Job, n: int, rows: int, cols: int, trials: list[in
     print(f"{label}: {' | '.join(render.results_lines(r))}")
     if job.expected:
       exp = job.expected[a]
-      same = (str(exp.get("status")) == str(r["status"])
-              and abs(float(exp.get("time_s", np.nan)) - float(r["time_s"])) < 1e-6)
+      same = str(exp.get("status")) == str(r["status"]) and all(
+          np.isclose(float(exp[k]), float(r[k]), rtol=0, atol=1e-6, equal_nan=True)
+          for k in ("time_s", "path_length_m", "angular_error_deg") if k in exp and k in r)
       if not same:
         print(f"  warning: the results table says {exp}; the replay differs (different "
               "robot slots or package version?)", file=sys.stderr)
