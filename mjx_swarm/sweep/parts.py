@@ -1,0 +1,124 @@
+"""The on-disk state of a results folder: ``parts/`` (finished trials as part files, in-flight
+checkpoints of interrupted pools, ``sweep.json``), written atomically, and read back on resume."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from mjx_swarm import rollout, store
+
+TRAJECTORY_COLUMNS = ("point_id", "trial", "t_s", "x_m", "y_m", "theta_rad")
+PARTS = "parts"
+STATE = "sweep.json"
+INFLIGHT = "inflight-*.npz"
+LOCK = store.LOCK
+
+
+def _atomic_parquet(df: pd.DataFrame, path: Path) -> None:
+  with store.atomic(path) as tmp:
+    df.to_parquet(tmp, index=False)
+
+
+def _atomic_text(text: str, path: Path) -> None:
+  store.write_text(path, text)
+
+
+def _write_part(out: Path, seq: int, trials: pd.DataFrame, traj: pd.DataFrame | None) -> Path:
+  """Writes one finished chunk: trajectories first, the trials file last (it marks it done)."""
+  parts = out / PARTS
+  if traj is not None:
+    _atomic_parquet(traj, parts / f"part-{seq:06d}.traj.parquet")
+  path = parts / f"part-{seq:06d}.parquet"
+  _atomic_parquet(trials, path)
+  return path
+
+
+def _part_files(out: Path) -> list[Path]:
+  parts = out / PARTS
+  if not parts.is_dir():
+    return []
+  return sorted(p for p in parts.glob("part-*.parquet") if not p.name.endswith(".traj.parquet"))
+
+
+def _read_parts(out: Path) -> tuple[pd.DataFrame | None, pd.DataFrame | None]:
+  trials, trajs = [], []
+  for p in _part_files(out):
+    trials.append(pd.read_parquet(p))
+    tp = p.with_name(p.name.replace(".parquet", ".traj.parquet"))
+    if tp.is_file():
+      trajs.append(pd.read_parquet(tp))
+  t = pd.concat(trials, ignore_index=True) if trials else None
+  tr = pd.concat(trajs, ignore_index=True) if trajs else None
+  return t, tr
+
+
+
+def _read_inflight(out: Path, hashes: dict, done: set) -> dict:
+  """(point_id, trial) -> (file, row) of the newest checkpoint of each unfinished trial of this
+  sweep's physics, from the ``parts/inflight-*.npz`` files interrupted pools wrote."""
+  found = {}
+  parts = out / PARTS
+  if not parts.is_dir():
+    return found
+  for f in sorted(parts.glob(INFLIGHT)):  # by sequence number: newer ones last
+    rows = _inflight_rows(f)
+    if rows is None:
+      continue
+    for row, (pid, tr, h) in enumerate(rows):
+      if (pid, tr) not in done and hashes.get(pid) == h:
+        found[(pid, tr)] = (f, row)
+  return found
+
+
+def _inflight_rows(f: Path) -> list[tuple[int, int, str]] | None:
+  """(point_id, trial, point_hash) of each checkpoint in ``f``; None if it cannot be read."""
+  try:
+    with np.load(f) as z:
+      return list(zip(z["point_id"].tolist(), z["trial"].tolist(), z["point_hash"].tolist(),
+                      strict=True))
+  except (OSError, KeyError, ValueError):
+    return None
+
+
+def _prune_inflight(out: Path, hashes: dict, done: set) -> None:
+  """Deletes the checkpoint files that no longer hold anything: every row either finished with
+  the same physics or checkpointed again in a newer file. Each interrupt of a resumed pool
+  writes its trials anew, so without this the superseded files pile up across calls."""
+  later: set[tuple[int, int, str]] = set()
+  for f in sorted((out / PARTS).glob(INFLIGHT), reverse=True):  # newest first
+    rows = _inflight_rows(f)
+    if rows is None:
+      continue
+    if all(r in later or ((r[0], r[1]) in done and hashes.get(r[0]) == r[2]) for r in rows):
+      f.unlink(missing_ok=True)
+    later.update(rows)
+
+
+def _load_checkpoints(jobs, inflight: dict, prep) -> dict:
+  """The checkpoint rows of ``jobs`` (in order), as ``rollout.run(resume=...)`` takes them."""
+  arrays: dict[str, list] = {}
+  cache = {}
+  for j in jobs:
+    f, row = inflight[j]
+    if f not in cache:
+      with np.load(f) as z:
+        cache[f] = {k: z[k] for k in z.files}
+    for k, v in cache[f].items():
+      if k.startswith(("physics.", "carry.")):
+        arrays.setdefault(k, []).append(v[row])
+  return rollout.checkpoint_from_arrays({k: np.stack(v) for k, v in arrays.items()}, prep)
+
+
+
+def _load_state(out: Path) -> dict | None:
+  f = out / PARTS / STATE
+  if not f.is_file():
+    return None
+  try:
+    return json.loads(f.read_text())
+  except (OSError, json.JSONDecodeError):
+    return None
