@@ -10,6 +10,9 @@ Sources are abbreviated:
   and the GCtronic e-puck specification.
 - [seed]: the dissertation this project re-implements (Processing + JBox2D).
 - [assumed]: no source gives a figure; chosen here and listed in the README.
+
+One module of about 600 lines on purpose: every variable's declaration (default, unit, range,
+source) and its validation sit together, and analysis (no jax) reads them from here.
 """
 
 from __future__ import annotations

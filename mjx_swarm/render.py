@@ -8,6 +8,9 @@ the simulation, so a rendered trial is the same trial as an unrendered one with 
 - ``render_frames(...)`` turns a whole recording (one arena or a grid of them) into frames.
 - ``mjx-swarm render`` runs a trial (or replays a row of a results table) and writes an MP4
   (imageio-ffmpeg) or a GIF (Pillow), plus a PNG of the last frame.
+
+About 580 lines: most of it is the drawing of one frame (arena, goal, object, robots, cones of
+sight, header, results box), which only makes sense together.
 """
 
 from __future__ import annotations

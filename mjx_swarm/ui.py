@@ -30,6 +30,9 @@ server -> page
 Access: the server binds 127.0.0.1 and ``LocalOnly`` refuses (HTTP 403) any client whose address
 is not loopback, and any request whose Host header is not a loopback name (DNS rebinding), unless
 ``--allow-remote``. A WebSocket whose Origin differs from its Host is refused in either case.
+
+About 520 lines: the server, the WebSocket protocol with its validation, and the worker that
+steps the batch, which share the session state.
 """
 
 from __future__ import annotations

@@ -11,6 +11,9 @@ An implementation says how models go to the device, how a batch's physics state 
 merged, and how its step reports lost contacts; the loop, the refills, the checkpoints and the
 recording are written once, here.
 
+About 420 lines: the pool loop with its jitted chunk and refill and the one sharding layout they
+share (``_Shardings``, ``_Placement``).
+
 Every trial computes exactly what it would alone, in any slot: a slot's trial depends only on its
 own model leaves, params, start state and key.
 """
