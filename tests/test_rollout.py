@@ -237,3 +237,16 @@ def test_summary_excludes_diverged():
   assert s.loc["time_s", "mean"] == pytest.approx(15.0)
   assert s.attrs["diverged"] == 1 and s.attrs["successes"] == 2
   assert "diverged 1" in api.format_summary(df)
+
+
+def test_circles_of_different_sizes_share_one_mjx_batch():
+  """MJX 4.1 keeps geom_rbound_hfield (read only for height fields) as a static field; circle
+  points of different sizes still stack into one batched model, their sizes per arena."""
+  from mjx_swarm.engines import mjx as mjx_engine
+  base = {k: v for k, v in MJX_TINY.items() if k != "object_size_m"}
+  scen = [config.make(**base, object_size_m=0.3), config.make(**base, object_size_m=0.36)]
+  prep = rollout.prepare(scen, [1, 2], n_slots=2)
+  stacks, axes = mjx_engine.model_stacks(mjx_engine.JaxImpl(), prep.models)
+  assert axes.geom_size == 0  # per arena
+  obj = prep.models[0].geom("object").id
+  np.testing.assert_allclose(np.asarray(stacks.geom_size)[:, obj, 0], [0.15, 0.18], rtol=1e-6)
