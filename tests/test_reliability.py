@@ -208,7 +208,8 @@ def _cli_refuses(argv_of, *names, nothing: str = "out"):
   ``tmp_path / nothing`` and running no trial."""
   def check(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(api, "run_trials", _must_not_run)
-    monkeypatch.setattr(sweep_lib, "run_chunk", _must_not_run)
+    monkeypatch.setattr(sweep_lib.run, "run_chunk", _must_not_run)
+    monkeypatch.setattr(sweep_lib.chunk, "run_chunk", _must_not_run)  # replay
     argv = argv_of(tmp_path)
     before = sorted(p.name for p in tmp_path.iterdir())
     rc, err = run_cli(argv, capsys)
@@ -240,7 +241,8 @@ def _holding(kind: str):
 def _refuses_folder(kind: str, argv_of, *names, force_ok: bool = False):
   def check(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(api, "run_trials", _must_not_run)
-    monkeypatch.setattr(sweep_lib, "run_chunk", _must_not_run)
+    monkeypatch.setattr(sweep_lib.run, "run_chunk", _must_not_run)
+    monkeypatch.setattr(sweep_lib.chunk, "run_chunk", _must_not_run)  # replay
     d, files = _holding(kind)(tmp_path)
     rc, err = run_cli(argv_of(tmp_path, d), capsys)
     assert_clean(rc, err, *names)
@@ -253,7 +255,8 @@ def _refuses_busy(argv_of):
   def check(tmp_path, capsys, monkeypatch):
     import fcntl
     monkeypatch.setattr(api, "run_trials", _must_not_run)
-    monkeypatch.setattr(sweep_lib, "run_chunk", _must_not_run)
+    monkeypatch.setattr(sweep_lib.run, "run_chunk", _must_not_run)
+    monkeypatch.setattr(sweep_lib.chunk, "run_chunk", _must_not_run)  # replay
     d = tmp_path / "out"
     d.mkdir()
     (d / "parts").mkdir()

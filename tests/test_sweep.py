@@ -183,15 +183,15 @@ def test_resume_after_crash_loses_and_duplicates_nothing(tmp_path, monkeypatch):
     calls.append(1)
     return real(*a, **k)
 
-  monkeypatch.setattr(sweep, "_write_part", crash_after_two)
-  monkeypatch.setattr(sweep, "FLUSH_S", 0.0)  # a part whenever trials finish
+  monkeypatch.setattr(sweep.run, "_write_part", crash_after_two)
+  monkeypatch.setattr(sweep.chunk, "FLUSH_S", 0.0)  # a part whenever trials finish
   with pytest.raises(KeyboardInterrupt):
     sweep.run_sweep(s, tmp_path / "out", chunk=3)
   parts = sweep._part_files(tmp_path / "out")
   assert len(parts) == 2
   saved = sum(len(pd.read_parquet(p)) for p in parts)
   assert not (tmp_path / "out" / "trials.parquet").exists()
-  monkeypatch.setattr(sweep, "_write_part", real)
+  monkeypatch.setattr(sweep.run, "_write_part", real)
   res = sweep.run_sweep(s, tmp_path / "out", chunk=3)
   assert res.reused == saved and res.ran == 12 - saved
   df = pd.read_parquet(tmp_path / "out" / "trials.parquet")
@@ -247,7 +247,7 @@ def test_interrupted_pool_writes_its_finished_trials(tmp_path, monkeypatch):
   text = (GRID.replace('name = "grid"', 'name = "pool"').replace("trials = 2", "trials = 4")
           .replace("trajectory_trials = 1", "trajectory_trials = 0"))
   s = sweep.load(write(tmp_path, text))
-  monkeypatch.setattr(sweep, "FLUSH_S", 1e9)  # no periodic writes: only the interrupt's
+  monkeypatch.setattr(sweep.chunk, "FLUSH_S", 1e9)  # no periodic writes: only the interrupt's
   at = []
 
   def factory(_total):

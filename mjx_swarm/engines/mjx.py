@@ -55,7 +55,6 @@ class JaxImpl:
   """MJX's JAX backend."""
 
   name = "mjx"
-  shards = True  # the arena axis may be sharded over several devices
 
   def put_model(self, m: mujoco.MjModel):
     from mujoco import mjx
@@ -326,7 +325,7 @@ def run(impl, prep: batch.Prepared, *, record_every, chunk_steps, progress, pool
         on_finished=None, record_arenas=None, resume=None, on_interrupt=None) -> batch.Result:
   """``pool_size`` arena slots (default: every trial at once) stepped in chunks of
   ``chunk_steps`` control steps; between chunks, the slots whose trial has finished take the
-  waiting trials (``make_refill``). With several devices (and an implementation that shards),
+  waiting trials (``make_refill``). With several devices (those ``impl.check_devices`` keeps),
   the slot axis is sharded over all of them.
 
   ``resume``/``on_interrupt`` continue trials from, and write, checkpoints of their integration

@@ -73,7 +73,6 @@ class WarpImpl:
   """MJX's Warp backend (see the module docstring)."""
 
   name = NAME
-  shards = False
 
   def __init__(self):
     if not available():

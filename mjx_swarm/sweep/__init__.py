@@ -113,9 +113,9 @@ The package, one module per concern (each imports only those before it):
 - ``chunk``: one chunk's pool (``run_chunk``), its trajectories, and ``replay``;
 - ``run``: a whole sweep into a results folder (``run_sweep``, ``check_run``, ``SweepRun``);
 - ``summary``: terminal summaries (``format_value``, ``per_point_summary``).
-Everything is used as ``sweep.NAME``: the names below are this package's interface. ``FLUSH_S``,
-``_write_part`` and ``run_chunk`` are read through it when they run, so replacing one here (as the
-tests do) takes effect.
+Everything is used as ``sweep.NAME``: the names below are this package's interface. A name is
+looked up in the module that uses it (a test that replaces ``run_chunk`` replaces it in
+``sweep.run`` and ``sweep.chunk``).
 """
 
 from mjx_swarm.sweep.chunk import (

@@ -24,14 +24,6 @@ POOL_CHUNK_STEPS = 50  # control steps between refills of a pool (mjx)
 FLUSH_S = 10.0  # a pool writes its finished trials to parts/ at least this often [s]
 
 
-def _package():
-  """The package ``mjx_swarm.sweep`` itself. ``FLUSH_S``, ``_write_part`` and ``run_chunk`` are
-  read through it when they are used, so that replacing ``sweep.NAME`` (as the tests do) reaches
-  the code in these modules. Taken from ``sys.modules``, not imported: the package is loaded
-  before any of its modules, and an import of it here would be a circle."""
-  return sys.modules[__package__]
-
-
 def enable_compilation_cache() -> str | None:
   """Switches on JAX's persistent compilation cache unless one is configured already."""
   if jax.config.jax_compilation_cache_dir:
@@ -121,7 +113,7 @@ def run_chunk(sweep: Sweep, chunk: Chunk, backend: str, models: dict | None = No
   def finished(ids, table):
     keep = np.asarray(ids) >= n_rec
     pending.append((np.asarray(ids)[keep], {k: v[keep] for k, v in table.items()}))
-    if time.perf_counter() - last[0] >= _package().FLUSH_S:
+    if time.perf_counter() - last[0] >= FLUSH_S:
       flush()
 
   def inner(done, _total):
@@ -183,5 +175,5 @@ def replay(sweep: Sweep, point_id: int, trial: int, *, backend: str | None = Non
   gi, group = next((i, g) for i, g in enumerate(groups(sweep)) if point_id in g.point_ids)
   size = 1 if backend == "mujoco" else max(2, n_devices(backend))
   chunk = Chunk(group=gi, jobs=[(point_id, trial)], size=size, record_every=0)
-  df, _, _ = _package().run_chunk(sweep, chunk, backend, _group_models(sweep, group))
+  df, _, _ = run_chunk(sweep, chunk, backend, _group_models(sweep, group))
   return df.iloc[0]

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from mjx_swarm import api, config, rollout, store
-from mjx_swarm.sweep.chunk import _STOP, _group_models, _package
+from mjx_swarm.sweep.chunk import _STOP, _group_models, run_chunk
 from mjx_swarm.sweep.parts import (
   INFLIGHT,
   PARTS,
@@ -33,6 +33,7 @@ from mjx_swarm.sweep.parts import (
   _prune_inflight,
   _read_inflight,
   _read_parts,
+  _write_part,
 )
 from mjx_swarm.sweep.plan import Chunk, groups, n_devices, plan
 from mjx_swarm.sweep.spec import Sweep, SweepError, _checked, _hash, point_hash, select_points
@@ -221,7 +222,7 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
     with lock:
       session_frames.append((df, traj))
       if writer:
-        _package()._write_part(out, seq, df, traj)
+        _write_part(out, seq, df, traj)
       seq += 1
       ran += len(df)
       session.update(trials_run=ran, compile_s=compile_s, wall_s=time.perf_counter() - t0)
@@ -247,7 +248,7 @@ def _run_sweep(sweep: Sweep, out: str | Path, *, backend: str | None = None, csv
       seq += 1
 
   def one(c: Chunk, models: dict, prog=None):
-    return _package().run_chunk(sweep, c, backend, models, prog,
+    return run_chunk(sweep, c, backend, models, prog,
                                 emit=lambda df: record(df, None), inflight=inflight, park=park)
 
   def finished_chunks():
