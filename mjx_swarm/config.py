@@ -40,6 +40,8 @@ CONTROLLERS = ("seed", "chen2015")
 ARENA_SOURCE = "[assumed] layout: not in [chen15]; README Arena, sweeps/arena.toml"
 BACKENDS = ("auto", "mjx-warp", "mjx", "mujoco")
 FAULT_KINDS = ("stop", "sensing")
+# Proximity sensor layouts (their ray bearings: params.RAY_LAYOUTS).
+PROXIMITY_LAYOUTS = ("front3", "epuck8")
 MAX_OBSTACLES = 8
 MAX_WAYPOINTS = 16
 # Variables whose value is geometry (lists of [x, y] points), given as JSON / TOML arrays.
@@ -150,8 +152,20 @@ class Scenario:
     "m",
     0.0,
     1.0,
-    "range of the front obstacle sensor beyond the body",
+    "range of the proximity sensor's rays beyond the body",
     "[epuck] IR proximity, a few cm",
+  )
+  proximity_layout: str = _var(
+    "front3",
+    "",
+    doc="proximity sensor rays: front3, three rays at -0.4, 0 and +0.4 rad from the heading; "
+    "epuck8, the e-puck's eight IR sensors round the body (at +-18, +-49, +-90 and +-153 deg). "
+    "Obstacle avoidance reads the rays within 60 deg of the heading; chen2015's "
+    "chen_sensed_object reads the object on every ray",
+    source="[assumed] front3, as before; epuck8: the bearings of ps0-ps7 on the body in "
+    "Webots' e-puck model (E-puck.proto), opt-in",
+    choices=PROXIMITY_LAYOUTS,
+    kind="static",
   )
   lost_distance_m: float = _var(
     0.6,
@@ -244,6 +258,16 @@ class Scenario:
     "obstacles)' as quoted to this project (the page was not retrieved), opt-in. With all four "
     "chen opt-ins on (C engine, 16 trials, 20 robots, 600 s, median time): circle 14/16, "
     "154 s -> 15/16, 321 s (real e-pucks: 220 s); rectangle 16/16, 53 s -> 3/16, 480 s",
+  )
+  chen_follow_boundary: bool = _var(
+    False,
+    "",
+    doc="chen2015: a robot moving around the object follows its body's boundary, holding its "
+    "own body half proximity_range_m from it and turning back before its heading leaves the "
+    "proximity sensor's range, as an e-puck does on its IR readings (off: it goes round the "
+    "object's swept circle, holding its centre half circle_distance_m outside it)",
+    source="[assumed] off, as before; on: opt-in, for thin objects whose swept circle lies "
+    "beyond the proximity sensor's reach of their body",
   )
   # --- object -----------------------------------------------------------------------------
   object_shape: str = _var(

@@ -63,4 +63,8 @@ def blind(p: params_lib.Params, cs, obs: sensing.Obs, robot_pose: jax.Array) -> 
     object_xy=jnp.where(off[:, None], far, obs.object_xy),
     obstacle_dist=jnp.where(off[:, None], sensing.INF, obs.obstacle_dist),
     object_dist=jnp.where(off[:, None], sensing.INF, obs.object_dist),
+    object_verts=None
+    if obs.object_verts is None
+    else obs.object_verts + (far - robot_pose[:, :2])[:, None, :] * off[:, None, None],
+    ray_angles=obs.ray_angles,
   )

@@ -16,6 +16,26 @@ import numpy as np
 from mjx_swarm import config, shapes
 
 RAY_ANGLES = (-0.4, 0.0, 0.4)  # [rad] front obstacle sensor rays, from the heading
+# [rad] proximity sensor layouts (config.proximity_layout), each ray's bearing from the heading.
+# epuck8: the e-puck's IR sensors ps0..ps7, at the bearings of their positions on the body in
+# Webots' e-puck model (E-puck.proto: ps0 at (0.03, -0.01) m, ps1 (0.022, -0.025), ps2
+# (0, -0.031), ps3 (-0.03, -0.015), ps4..ps7 their mirror images).
+RAY_LAYOUTS = {
+  "front3": RAY_ANGLES,
+  "epuck8": tuple(
+    round(math.atan2(y, x), 4)
+    for x, y in (
+      (0.03, -0.01),
+      (0.022, -0.025),
+      (0.0, -0.031),
+      (-0.03, -0.015),
+      (-0.03, 0.015),
+      (0.0, 0.031),
+      (0.022, 0.025),
+      (0.03, 0.01),
+    )
+  ),
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,6 +59,7 @@ class Static:
   # Mesh geometry (object polygon, obstacles): MJX keeps convex-hull data of each mesh in the
   # model's structure, so models whose meshes differ cannot share one batch (or program).
   meshes: tuple = ()
+  ray_angles: tuple = RAY_ANGLES  # proximity rays (config.proximity_layout)
 
   @property
   def is_circle(self) -> bool:
@@ -78,6 +99,7 @@ class Params:
   chen_search_speed: jax.Array  # () chen2015 forward speed while searching / top speed
   chen_approach_speed: jax.Array  # () chen2015 forward speed while moving to the object / top
   chen_approach_avoid: jax.Array  # () bool, chen2015: moving to the object avoids what is ahead
+  chen_follow_boundary: jax.Array  # () bool, chen2015: move around the body, not its swept circle
   # --- object, goal and arena -------------------------------------------------------------
   object_polygon_m: jax.Array  # (n_verts, 2) body frame; (1, 2) zeros for the circle
   object_radius_m: jax.Array  # () half the swept diameter (real extent)
@@ -127,6 +149,7 @@ def static_of(s: config.Scenario, n_slots: int) -> Static:
     faults=s.faults,
     noise=s.noise,
     meshes=_meshes(s),
+    ray_angles=RAY_LAYOUTS[s.proximity_layout],
   )
 
 
@@ -199,6 +222,7 @@ DTYPES = {
   "object_memory": np.bool_,
   "chen_sensed_object": np.bool_,
   "chen_approach_avoid": np.bool_,
+  "chen_follow_boundary": np.bool_,
 }
 
 

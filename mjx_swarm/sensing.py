@@ -9,9 +9,11 @@ order; the circle object is its centre and radius. ``INF`` marks a ray that hits
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from mjx_swarm import params as params_lib
 
@@ -19,6 +21,8 @@ INF = 1e6  # [m] distance reported for a miss
 # The noise stream, derived from the arena's key by fold_in: it never changes the key's own
 # sequence (the random walk's), so noise that is off leaves every other draw as it was.
 NOISE_STREAM = 9002
+# [rad] rays within this bearing of the heading are "ahead": obstacle avoidance reads them.
+FRONT_HALF_ANGLE_RAD = math.radians(60.0)
 
 
 def rot2(theta: jax.Array) -> jax.Array:
@@ -104,6 +108,14 @@ def point_polygon_distance(p: jax.Array, verts: jax.Array) -> jax.Array:
   return jnp.where(inside, 0.0, d)
 
 
+def nearest_on_polygon(p: jax.Array, verts: jax.Array) -> jax.Array:
+  """The point of the convex polygon's boundary nearest to p."""
+  a, e, _ = _edges(verts)
+  t = jnp.clip(jnp.sum((p - a) * e, axis=1) / jnp.maximum(jnp.sum(e * e, axis=1), 1e-12), 0.0, 1.0)
+  q = a + t[:, None] * e
+  return q[jnp.argmin(jnp.linalg.norm(q - p, axis=1))]
+
+
 def angle_wrap(a: jax.Array) -> jax.Array:
   """Wraps angles to [-pi, pi)."""
   return (a + jnp.pi) % (2 * jnp.pi) - jnp.pi
@@ -153,7 +165,38 @@ class Obs:
   sees_object: jax.Array  # bool, the object is in the camera cone
   object_xy: jax.Array  # (2,) m, object position as seen (valid when sees_object)
   obstacle_dist: jax.Array  # (n_rays,) m, wall, robot, goal, obstacle per ray (INF: none)
-  object_dist: jax.Array  # (n_rays,) m, object along each front ray (INF: none)
+  object_dist: jax.Array  # (n_rays,) m, object along each ray (INF: none)
+  # (k, 2) m, the object's world polygon where the proximity sensors round the body would
+  # trace it (chen_follow_boundary); None for the circle, whose body is its swept circle.
+  object_verts: jax.Array | None = None
+  # Each ray's bearing from the heading [rad] (Static.ray_angles; not traced).
+  ray_angles: tuple = dataclasses.field(default=params_lib.RAY_ANGLES, metadata=dict(static=True))
+
+  def _min(self, dist: jax.Array, rays: np.ndarray) -> jax.Array:
+    return jnp.min(dist[:, np.flatnonzero(rays)], axis=1)
+
+  def _front(self) -> np.ndarray:
+    return np.abs(np.asarray(self.ray_angles)) <= FRONT_HALF_ANGLE_RAD
+
+  def obstacle_ahead_m(self) -> jax.Array:
+    """(n_robots,) nearest obstacle reading of the rays ahead (within FRONT_HALF_ANGLE_RAD)."""
+    return self._min(self.obstacle_dist, self._front())
+
+  def obstacle_sides_m(self) -> tuple[jax.Array, jax.Array]:
+    """(left, right): the nearest obstacle reading of the rays ahead on each side."""
+    a = np.asarray(self.ray_angles)
+    return (
+      self._min(self.obstacle_dist, self._front() & (a > 0)),
+      self._min(self.obstacle_dist, self._front() & (a < 0)),
+    )
+
+  def object_ahead_m(self) -> jax.Array:
+    """(n_robots,) nearest object reading of the rays ahead."""
+    return self._min(self.object_dist, self._front())
+
+  def object_near_m(self) -> jax.Array:
+    """(n_robots,) nearest object reading of any ray round the body."""
+    return jnp.min(self.object_dist, axis=1)
 
 
 def object_verts_world(p: params_lib.Params, obj_pose: jax.Array) -> jax.Array:
@@ -178,7 +221,7 @@ def observe(
   n = robot_pose.shape[0]
   active = jnp.arange(n) < p.n_robots
   verts = object_verts_world(p, obj_pose)
-  ray_angles = jnp.asarray(params_lib.RAY_ANGLES)
+  ray_angles = jnp.asarray(static.ray_angles)
 
   def hits_object_segment(a, b):
     if static.is_circle:
@@ -223,6 +266,8 @@ def observe(
     object_xy=jnp.broadcast_to(obj_pose[:2], (n, 2)),
     obstacle_dist=obstacle,
     object_dist=obj,
+    object_verts=None if static.is_circle else jnp.broadcast_to(verts, (n, *verts.shape)),
+    ray_angles=static.ray_angles,
   )
 
 
@@ -257,4 +302,6 @@ def add_noise(p: params_lib.Params, obs: Obs, key: jax.Array, robot_pose: jax.Ar
     object_xy=object_xy,
     obstacle_dist=prox(obs.obstacle_dist, k_obs),
     object_dist=prox(obs.object_dist, k_obj),
+    object_verts=obs.object_verts,
+    ray_angles=obs.ray_angles,
   )

@@ -229,3 +229,68 @@ def test_params_carry_the_scenario_names():
       continue
     want = getattr(s, f.name)
     assert np.asarray(getattr(p, f.name)).item() == pytest.approx(want, rel=1e-6), f.name
+
+
+@pytest.mark.parametrize("layout", config.PROXIMITY_LAYOUTS)
+def test_chen_sensed_object_keeps_a_circling_robot_only_where_a_side_sensor_reads(layout):
+  """The measured cause of chen_sensed_object's losses: a robot going round the object has it
+  on its side, out of the forward camera's view. The e-puck's side IR sensor (epuck8) reads it
+  and the robot stays at the object; with three front rays it is lost (readings from observe)."""
+  s, p = _setup(chen_sensed_object=True, proximity_layout=layout)
+  st = params.static_of(s, 1)
+  obj = np.array(s.object_start)
+  heading = 1.0
+  left = np.array([-np.sin(heading), np.cos(heading)])
+  xy = obj - left * (s.object_radius_m + s.robot_radius_m + 0.02)
+  pose = jnp.asarray(np.r_[xy, heading][None], jnp.float32)
+  obs = C.observe(p, st, pose, jnp.asarray(np.r_[obj, 0.0], jnp.float32))
+  assert not bool(obs.sees_object[0])  # the object is at 90 deg, outside the camera's cone
+  _, _, cs = C.chen2015_policy(p, pose, obs, _state(C.CIRCLE_OBJECT, 5.0))
+  stays = int(cs.behaviour[0]) in (C.CIRCLE_OBJECT, C.PUSH_TO_GOAL)
+  assert stays == (layout == "epuck8")
+
+
+def _rect_setup(**kw):
+  s = config.make(
+    n_robots=1,
+    controller="chen2015",
+    object_shape="rectangle",
+    object_size_m=0.600375,
+    object_aspect=0.230769,
+    **kw,
+  )
+  return s, params.to_device(params.params_of(s)), params.static_of(s, 1)
+
+
+def _circle_w(s, p, st, xy, heading):
+  obj = np.array([*s.object_start, 0.0])
+  pose = jnp.asarray(np.r_[xy, heading][None], jnp.float32)
+  obs = C.observe(p, st, pose, jnp.asarray(obj, jnp.float32))
+  boundary = (p.chen_follow_boundary, obs.object_verts)
+  centre = obs.object_xy
+  from mjx_swarm.controller import common
+
+  return float(common._circle_turn(p, pose, centre, obs, p.object_radius_m, boundary)[0])
+
+
+@pytest.mark.parametrize("follow", [True, False])
+def test_chen_follow_boundary_goes_along_a_thin_body(follow):
+  """Beside the rectangle's long side, 2.5 mm beyond the held gap (half the IR range) and
+  heading along it, a boundary follower steers along the edge with the small correction of
+  its gap error, heading_gain * atan(-0.125) towards the body; the swept-circle follower, 22
+  cm inside its circle, turns hard away. 10 cm from the side, the follower turns in towards
+  the body."""
+  s, p, st = _rect_setup(chen_follow_boundary=follow, proximity_layout="epuck8")
+  half_thick = 0.5 * 0.600375 * np.cos(np.arctan(0.230769)) * 0.230769
+  ox, oy = s.object_start
+  hold = 0.5 * s.proximity_range_m
+  beside = (ox, oy + half_thick + s.robot_radius_m + hold + 0.0025)
+  w = _circle_w(s, p, st, beside, 0.0)  # heading +x along the top edge, the body on its right
+  if follow:
+    assert w == pytest.approx(s.heading_gain * np.arctan2(-0.0025 / hold, 1.0), abs=2e-3)
+  else:
+    assert w > 1.0  # turns left, away from the centre
+  away = (ox, oy + half_thick + s.robot_radius_m + 0.10)
+  w = _circle_w(s, p, st, away, 0.0)
+  if follow:
+    assert w < -1.0  # right, towards the body

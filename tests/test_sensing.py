@@ -162,3 +162,107 @@ def test_camera_cone():
   assert f(jnp.zeros(2), 0.0, jnp.array([1.3, 0.0]), 0.2, 1.2, half)
   # 40 deg off axis, but its edge pokes into the 28 deg cone.
   assert f(jnp.zeros(2), 0.0, 0.6 * jnp.array([np.cos(0.7), np.sin(0.7)]), 0.2, 1.2, half)
+
+
+def _np_ray_circle(o, u, c, r):
+  """Reference: the nearer root of |o + s u - c| = r with s >= 0 (0 when o is inside)."""
+  oc = o - c
+  if oc @ oc <= r * r:
+    return 0.0
+  b = oc @ u
+  disc = b * b - (oc @ oc - r * r)
+  if disc < 0 or -b - np.sqrt(disc) < 0:
+    return np.inf
+  return -b - np.sqrt(disc)
+
+
+@pytest.mark.parametrize("layout", config.PROXIMITY_LAYOUTS)
+def test_proximity_layout_rays_read_the_object_and_walls_as_numpy_does(layout):
+  """Each ray of the layout, at its bearing, reads the object (and, separately, walls) at the
+  NumPy ray-circle distance beyond the body. An object 2 cm off the robot's left side is read
+  by the e-puck's side sensor and by no ray ahead within range; the three front rays do not
+  read it."""
+  assert set(params.RAY_LAYOUTS) == set(config.PROXIMITY_LAYOUTS)
+  s = config.make(n_robots=1, proximity_layout=layout)
+  st = params.static_of(s, 1)
+  assert st.ray_angles == params.RAY_LAYOUTS[layout]
+  p = params.to_device(params.params_of(s))
+  r_obj, r_rob = s.object_radius_m, s.robot_radius_m
+  obj = np.array([-1.25, 0.0])
+  heading = 0.3
+  left = np.array([-np.sin(heading), np.cos(heading)])
+  robot_xy = obj - left * (r_obj + r_rob + 0.02)  # the object on its left, 2 cm from the body
+  pose = np.r_[robot_xy, heading]
+  obs = controller.observe(p, st, jnp.asarray(pose[None], jnp.float32), jnp.r_[obj, 0.0])
+  want = []
+  for a in st.ray_angles:
+    u = np.array([np.cos(heading + a), np.sin(heading + a)])
+    want.append(_np_ray_circle(robot_xy, u, obj, r_obj) - r_rob)
+  got = np.asarray(obs.object_dist[0], np.float64)
+  want = np.array(want)
+  hit = np.isfinite(want)
+  np.testing.assert_allclose(got[hit], want[hit], atol=1e-5)
+  assert np.all(got[~hit] >= sensing.INF - 1)
+  near, ahead = float(obs.object_near_m()[0]), float(obs.object_ahead_m()[0])
+  in_range = s.proximity_range_m
+  if layout == "epuck8":
+    assert near == pytest.approx(0.02, abs=1e-5)  # ps5, at +90 deg, faces the object
+    assert ahead > in_range  # ps6 (49 deg) sees it only beyond the IR's range
+  else:
+    assert near > in_range and ahead > in_range
+  # Walls: every ray reads the arena's box at the NumPy distance.
+  for a, d in zip(st.ray_angles, np.asarray(obs.obstacle_dist[0], np.float64), strict=True):
+    u = np.array([np.cos(heading + a), np.sin(heading + a)])
+    lim = np.array([s.arena_width_m / 2, s.arena_height_m / 2])
+    t = np.where(u > 0, (lim - robot_xy) / np.where(u > 0, u, 1), (-lim - robot_xy) / u)
+    assert d == pytest.approx(t.min() - r_rob, abs=1e-5)
+
+
+def test_obstacle_sides_are_the_rays_ahead_on_each_side():
+  """Avoidance reads the rays within 60 deg of the heading: for front3 the +0.4 rad ray is its
+  left and the -0.4 rad ray its right (the centre ray neither); epuck8's side and rear rays
+  never count as ahead."""
+  d = np.arange(8, dtype=np.float32)[None] + 1.0
+  e8 = controller.Obs(
+    goal_occluded=jnp.zeros(1, bool),
+    sees_object=jnp.zeros(1, bool),
+    object_xy=jnp.zeros((1, 2)),
+    obstacle_dist=jnp.asarray(d),
+    object_dist=jnp.asarray(d[:, ::-1]),
+    ray_angles=params.RAY_LAYOUTS["epuck8"],
+  )
+  # ps0..ps7 hold 1..8: ahead are ps0, ps1 (right) and ps6, ps7 (left).
+  left, right = e8.obstacle_sides_m()
+  assert (float(left[0]), float(right[0])) == (7.0, 1.0)
+  assert float(e8.obstacle_ahead_m()[0]) == 1.0
+  assert float(e8.object_ahead_m()[0]) == 1.0  # object_dist reversed: ps7 holds 1
+  assert float(e8.object_near_m()[0]) == 1.0
+  f3 = controller.Obs(
+    goal_occluded=jnp.zeros(1, bool),
+    sees_object=jnp.zeros(1, bool),
+    object_xy=jnp.zeros((1, 2)),
+    obstacle_dist=jnp.array([[3.0, 1.0, 2.0]]),
+    object_dist=jnp.array([[3.0, 1.0, 2.0]]),
+  )
+  left, right = f3.obstacle_sides_m()
+  assert (float(left[0]), float(right[0])) == (2.0, 3.0)
+  assert float(f3.obstacle_ahead_m()[0]) == 1.0
+
+
+@pytest.mark.parametrize("shape", POLYGONS)
+def test_nearest_on_polygon_matches_numpy(shape):
+  """The nearest boundary point: on the boundary, at point_polygon_distance from p (outside),
+  and no farther than a dense NumPy sampling of the edges."""
+  rng = np.random.default_rng(7 + len(shape))
+  verts = shapes.object_polygon(shape, 0.4)
+  f = jax.jit(jax.vmap(sensing.nearest_on_polygon, in_axes=(0, None)))
+  pts = rng.uniform(-0.6, 0.6, (300, 2))
+  got = np.asarray(f(jnp.asarray(pts, jnp.float32), jnp.asarray(verts, jnp.float32)))
+  t = np.linspace(0.0, 1.0, 2001)[:, None]
+  dense = np.concatenate(
+    [a + t * (b - a) for a, b in zip(verts, np.roll(verts, -1, 0), strict=True)]
+  )
+  for p, q in zip(pts, got, strict=True):
+    d_ref = np.min(np.linalg.norm(dense - p, axis=1))
+    assert np.linalg.norm(q - p) == pytest.approx(d_ref, abs=2e-4)
+    assert np.min(np.linalg.norm(dense - q, axis=1)) < 2e-4  # q lies on the boundary

@@ -77,14 +77,14 @@ def policy(p: params_lib.Params, robot_pose: jax.Array, obs: sensing.Obs, cs: St
   obj = jnp.where(sensed, jnp.where(seen[:, None], obs.object_xy, cs.seen_xy), obs.object_xy)
   gap = jnp.linalg.norm(obj - xy, axis=1) - p.object_radius_m
   in_band = gap <= p.circle_distance_m + p.circle_band_m
-  touching = jnp.min(obs.object_dist, axis=1) <= p.proximity_range_m  # the IR reads the object
+  touching = obs.object_near_m() <= p.proximity_range_m  # a sensor round the body reads it
   near = jnp.where(sensed, (seen & in_band) | touching, in_band)
   prev = cs.behaviour
   at_object = (prev == CIRCLE_OBJECT) | (prev == PUSH_TO_GOAL)
   timer = jnp.where(at_object | (cs.timer < 0), cs.timer + p.control_period_s, 0.0)
   resting = timer < 0
   timed_out = at_object & (timer >= p.chen_state_timeout_s)
-  ahead = jnp.min(obs.obstacle_dist, axis=1) <= p.proximity_range_m
+  ahead = obs.obstacle_ahead_m() <= p.proximity_range_m
   search = jnp.where(ahead, AVOID_OBSTACLE, RANDOM_WALK)
   at_goal_side = jnp.where(obs.goal_occluded, PUSH_TO_GOAL, CIRCLE_OBJECT)
   from_search = jnp.where(seen & ~resting, APPROACH_OBJECT, search)
@@ -111,5 +111,6 @@ def policy(p: params_lib.Params, robot_pose: jax.Array, obs: sensing.Obs, cs: St
   speed = jnp.where(
     moving_to, p.chen_approach_speed, jnp.where(searching, p.chen_search_speed, 1.0)
   )  # all 1.0 by default
-  v, w, cs = drive(p, robot_pose, obs, cs, behaviour, obj, obj, p.object_radius_m, speed)
+  boundary = (p.chen_follow_boundary, obs.object_verts)
+  v, w, cs = drive(p, robot_pose, obs, cs, behaviour, obj, obj, p.object_radius_m, speed, boundary)
   return v, w, dataclasses.replace(cs, timer=timer, seen_xy=obj)

@@ -83,7 +83,7 @@ def _towards(p, pose, target):
 
 def _avoid_direction(obs: sensing.Obs, cs: ControllerState):
   """Turn away from the nearer side; kept while the avoidance lasts (no dithering in corners)."""
-  left, right = obs.obstacle_dist[:, -1], obs.obstacle_dist[:, 0]
+  left, right = obs.obstacle_sides_m()
   fresh = jnp.where(left < right, -1.0, 1.0)
   return jnp.where(cs.behaviour == AVOID_OBSTACLE, cs.turn_dir, fresh)
 
@@ -94,6 +94,7 @@ def _circle_turn(
   centre: jax.Array,
   obs: sensing.Obs,
   extent: jax.Array,
+  boundary: tuple | None = None,
 ) -> jax.Array:
   """Turn rate that moves a robot around the object's extent (section 4.4.2).
 
@@ -102,23 +103,46 @@ def _circle_turn(
   heading, followed for `lookahead`, would take it beyond circle_distance + band; an object
   right ahead turns it away. Gaps are distances from the robot's centre to ``centre`` less
   ``extent`` (seed: the object's radius plus the robot's, so a gap is body to object).
+
+  ``boundary`` = (on, verts): where ``on`` (a traced bool), the robot follows the object's body
+  instead: gaps run from its body to the polygon ``verts`` ((n, k, 2); None: the circle, whose
+  body is its swept circle), held at half proximity_range, with the trajectory check at
+  proximity_range.
   """
   xy, th = robot_pose[:, :2], robot_pose[:, 2]
   heading = jnp.stack([jnp.cos(th), jnp.sin(th)], axis=1)
+  predicted = xy + heading * p.robot_max_speed_m_s * p.lookahead_s
   radial = xy - centre
   dist = jnp.maximum(jnp.linalg.norm(radial, axis=1, keepdims=True), 1e-6)
   r_hat = radial / dist
   gap = dist[:, 0] - extent
+  predicted_gap = jnp.linalg.norm(centre - predicted, axis=1) - extent
+  hold = 0.5 * p.circle_distance_m
+  limit = p.circle_distance_m + p.circle_band_m
+  if boundary is not None:
+    on, verts = boundary
+    if verts is None:
+      body = p.object_radius_m + p.robot_radius_m
+      b_r_hat, b_gap = r_hat, dist[:, 0] - body
+      b_predicted = jnp.linalg.norm(centre - predicted, axis=1) - body
+    else:
+      nearest = jax.vmap(sensing.nearest_on_polygon)(xy, verts)
+      b_radial = xy - nearest
+      b_dist = jnp.maximum(jnp.linalg.norm(b_radial, axis=1, keepdims=True), 1e-6)
+      b_r_hat, b_gap = b_radial / b_dist, b_dist[:, 0] - p.robot_radius_m
+      b_predicted = jax.vmap(sensing.point_polygon_distance)(predicted, verts) - p.robot_radius_m
+    r_hat = jnp.where(on, b_r_hat, r_hat)
+    gap = jnp.where(on, b_gap, gap)
+    predicted_gap = jnp.where(on, b_predicted, predicted_gap)
+    hold = jnp.where(on, 0.5 * p.proximity_range_m, hold)
+    limit = jnp.where(on, p.proximity_range_m, limit)
   tangent = jnp.stack([-r_hat[:, 1], r_hat[:, 0]], axis=1)
   sense = jnp.where(jnp.sum(tangent * heading, axis=1) >= 0, 1.0, -1.0)[:, None]
-  hold = 0.5 * p.circle_distance_m
-  predicted = xy + heading * p.robot_max_speed_m_s * p.lookahead_s
-  predicted_gap = jnp.linalg.norm(centre - predicted, axis=1) - extent
   correction = jnp.clip((gap - hold) / jnp.maximum(hold, 1e-3), -1.0, 1.0)
-  correction = jnp.where(predicted_gap > p.circle_distance_m + p.circle_band_m, 1.0, correction)
+  correction = jnp.where(predicted_gap > limit, 1.0, correction)
   desired = sense * tangent - correction[:, None] * r_hat
   w = p.heading_gain * sensing.angle_wrap(jnp.arctan2(desired[:, 1], desired[:, 0]) - th)
-  obj_ahead = jnp.min(obs.object_dist, axis=1) <= p.proximity_range_m
+  obj_ahead = obs.object_ahead_m() <= p.proximity_range_m
   away_from_obj = -jnp.sign(jnp.sum(sense * tangent * heading, axis=1) + 1e-6)
   return jnp.where(obj_ahead & (gap < hold), away_from_obj * p.avoid_turn_rate, w)
 
@@ -140,6 +164,7 @@ def drive(
   object_xy: jax.Array,
   extent: jax.Array,
   speed: jax.Array | None = None,
+  boundary: tuple | None = None,
 ):
   """Wheel commands for each robot's ``behaviour`` (the tail every policy shares).
 
@@ -151,6 +176,8 @@ def drive(
       ``_circle_turn``).
     speed: (n,) forward speed as a fraction of robot_max_speed_m_s (None: full speed; a
       fraction of 1.0 is exactly full speed).
+    boundary: (on, verts): circle_object follows the object's body where on (see
+      ``_circle_turn``); None: its swept circle.
 
   Returns:
     (v, w, cs): forward speed [m/s] and turn rate [rad/s] per slot (0 for parked slots), and
@@ -170,7 +197,7 @@ def drive(
     [
       _towards(p, robot_pose, push_to),
       _towards(p, robot_pose, object_xy),
-      _circle_turn(p, robot_pose, object_xy, obs, extent),
+      _circle_turn(p, robot_pose, object_xy, obs, extent, boundary),
       turn_dir * p.avoid_turn_rate,
     ],
     walk_w,

@@ -58,7 +58,7 @@ def policy(p: params_lib.Params, robot_pose: jax.Array, obs: sensing.Obs, cs: St
   remembered = cs.has_mem & p.object_memory  # memory off: only what the camera sees now
   has_mem = (remembered | obs.sees_object) & (gap <= p.lost_distance_m)
   body_gap = gap - p.robot_radius_m  # body to object, as the proximity sensor reads it
-  ahead = jnp.min(obs.obstacle_dist, axis=1) <= p.proximity_range_m
+  ahead = obs.obstacle_ahead_m() <= p.proximity_range_m
   behaviour = jnp.select(
     [obs.goal_occluded, has_mem & (body_gap > p.circle_distance_m), has_mem, ahead],
     [PUSH_TO_GOAL, APPROACH_OBJECT, CIRCLE_OBJECT, AVOID_OBSTACLE],
