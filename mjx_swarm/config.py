@@ -226,10 +226,10 @@ class Scenario:
     "circle_distance_m + circle_band_m, or the proximity sensor within proximity_range_m) and "
     "a robot steers by the camera's last reading; off: the true centre distance decides and "
     "the robot steers by the object's centre",
-    source="[assumed] off, as before; on: a robot acts only on its sensors, opt-in: the model "
-    "has 3 front rays and a forward camera (an e-puck has 8 IR sensors round its body), so a "
-    "circling robot loses the object (C engine, 16 trials, 20 robots, 600 s, median time: "
-    "circle 14/16, 154 s -> 16/16, 176 s)",
+    source="[assumed] off, as before; on: a robot acts only on its sensors, opt-in. With the "
+    "3 front rays of proximity_layout = front3 and the forward camera a circling robot loses "
+    "the object (C engine, 16 trials, 20 robots, 600 s, median time: circle 14/16, 154 s -> "
+    "16/16, 176 s); proximity_layout = epuck8 gives it the e-puck's side sensors",
   )
   chen_search_speed: float = _var(
     1.0,
@@ -267,7 +267,9 @@ class Scenario:
     "proximity sensor's range, as an e-puck does on its IR readings (off: it goes round the "
     "object's swept circle, holding its centre half circle_distance_m outside it)",
     source="[assumed] off, as before; on: opt-in, for thin objects whose swept circle lies "
-    "beyond the proximity sensor's reach of their body",
+    "beyond the proximity sensor's reach of their body. With every other chen opt-in on and "
+    "proximity_layout = epuck8 (C engine, 16 trials, 20 robots, 600 s): rectangle 4/16 -> "
+    "16/16 successes, circle 16/16 -> 16/16, scalene triangle 15/16 -> 13/16",
   )
   # --- object -----------------------------------------------------------------------------
   object_shape: str = _var(

@@ -1,5 +1,6 @@
 """The committed Table I results agree with the trials they came from: analysis/results/table1/
-(6,000 trials, both controllers) and analysis/results/table1_seed/ (the body-gap seed's 3,000).
+(6,000 trials, both controllers), analysis/results/table1_seed/ (the body-gap seed's 3,000) and
+analysis/results/table1_chen_sensors/ (chen2015 on its sensors, 3,000).
 
 `comparison.csv` is recomputed here from `data/trials.parquet` and the real-robot reference with
 plain pandas, independently of `analysis.stats`, so a stale or hand-edited table fails.
@@ -16,6 +17,7 @@ RESULTS = ROOT / "analysis" / "results" / "table1"
 FOLDERS = {  # results folder -> the (controller, shape) cells its trials hold
   "table1": 6,
   "table1_seed": 3,
+  "table1_chen_sensors": 3,
 }
 REAL = ROOT / "analysis" / "reference" / "chen2015_table1_real.csv"
 METRICS = {  # comparison metric -> (trials column, real mean column, real sd column)

@@ -19,6 +19,7 @@ checked by tests/test_committed_results.py).
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -286,7 +287,7 @@ def test_readme_seed_paragraph_numbers_come_from_its_trials():
       half = ss.t.ppf(0.975, 14) * ref.loc[shape, sd] / np.sqrt(15)
       inside += abs(by[col].mean()[shape] * scale - ref.loc[shape, mean]) <= half
   wall = json.loads((SEED / "data" / "provenance.json").read_text())["wall_s"]
-  text = readme_between("**`seed` after its body-gap fix**", "`comparison.csv` has one row")
+  text = readme_between("**`seed` after its body-gap fix**", "**`chen2015` on its sensors**")
   assert_quoted(
     text,
     [
@@ -300,6 +301,81 @@ def test_readme_seed_paragraph_numbers_come_from_its_trials():
       + " %",
     ],
   )
+
+
+CHEN_SENSORS = ROOT / "analysis" / "results" / "table1_chen_sensors"
+
+
+def test_readme_chen_sensors_paragraph_numbers_come_from_its_trials():
+  """The chen2015-on-its-sensors paragraph and its folder's README: success, time, path
+  efficiency and angular error per shape from its trials, the opt-ins from its sweep file, the
+  wall time from the provenance and the Welch and Fisher counts from its comparison.csv (which
+  test_committed_results recomputes from the trials)."""
+  import json
+  import tomllib
+
+  trials = pd.read_parquet(CHEN_SENSORS / "data" / "trials.parquet")
+  assert set(trials.controller) == {"chen2015"} and len(trials) == 3000
+  spec = tomllib.loads((ROOT / "sweeps" / "table1_chen_sensors.toml").read_text())["base"]
+  assert spec["chen_sensed_object"] and spec["chen_follow_boundary"] and spec["chen_approach_avoid"]
+  assert spec["proximity_layout"] == "epuck8"
+  assert (spec["chen_search_speed"], spec["chen_approach_speed"]) == (0.85, 0.8)
+  for col in ("chen_sensed_object", "chen_follow_boundary", "chen_approach_avoid"):
+    assert trials[col].all()
+  assert (trials.proximity_layout == "epuck8").all()
+  ok = trials[trials.status == "success"]
+  by = ok.groupby("object_shape")
+  rates = trials.groupby("object_shape").success.mean() * 100
+  table = pd.read_csv(CHEN_SENSORS / "comparison.csv")
+  metrics = table[table.metric != "success_rate"]
+  passing = metrics[metrics.passes_05]
+  default = pd.read_csv(RESULTS / "comparison.csv")
+  default = default[(default.controller == "chen2015") & (default.metric != "success_rate")]
+  wall = json.loads((CHEN_SENSORS / "data" / "provenance.json").read_text())["wall_s"]
+  text = readme_between("**`chen2015` on its sensors**", "`comparison.csv` has one row")
+  assert_quoted(
+    text,
+    [
+      f"{wall:,.0f} s",
+      " / ".join(f"{rates[s]:.1f}" for s in SHAPES) + " % of circle / triangle / rectangle",
+      " / ".join(f"{by.time_s.mean()[s]:.1f}" for s in SHAPES) + " s (real e-pucks",
+      f"{len(passing)} of its 9 cells pass Welch's t-test at α = 0.05",
+      f"the defaults above: {int(default.passes_05.sum())})",
+    ],
+  )
+  assert {(r.shape, r.metric) for r in passing.itertuples()} == {
+    ("scalene_triangle", "path_efficiency"),
+    ("scalene_triangle", "angular_error_deg"),
+    ("rectangle", "path_efficiency"),
+  }
+  assert table[table.metric == "success_rate"].passes_05.all()
+  folder = flat((CHEN_SENSORS / "README.md").read_text(encoding="utf-8"))
+  names = {"circle": "circle", "scalene_triangle": "scalene triangle", "rectangle": "rectangle"}
+  for s in SHAPES:
+    n_ok, n = int(trials[trials.object_shape == s].success.sum()), 1000
+    row = (
+      f"| {names[s]} | {n_ok:,} / {n:,} | {by.time_s.mean()[s]:.1f} ± {by.time_s.std()[s]:.1f} | "
+      f"{by.path_efficiency.mean()[s]:.3f} ± {by.path_efficiency.std()[s]:.3f} | "
+      f"{by.angular_error_deg.mean()[s]:.1f} ± {by.angular_error_deg.std()[s]:.1f} |"
+    )
+    assert flat(row) in folder, row
+
+  def mean(t, shape, metric, scale=1.0):
+    return scale * t[(t["shape"] == shape) & (t.metric == metric)].sim_mean.iloc[0]
+
+  for shape, metric, scale, unit in (
+    ("circle", "angular_error_deg", 1.0, "°"),
+    ("circle", "path_efficiency", 100.0, " %"),
+    ("rectangle", "angular_error_deg", 1.0, "°"),
+  ):
+    was, now = mean(default, shape, metric, scale), mean(table, shape, metric, scale)
+    assert f"from {was:.1f}{unit} to {now:.1f}{unit}" in folder, (shape, metric)
+  was = [mean(default, s, "time_s") for s in ("scalene_triangle", "rectangle")]
+  now = [mean(table, s, "time_s") for s in ("scalene_triangle", "rectangle")]
+  assert f"from {was[0]:.1f} and {was[1]:.1f} s to {now[0]:.1f} and {now[1]:.1f} s" in folder
+  timeouts = 100 * (1 - rates["scalene_triangle"] / 100)
+  assert f"The triangle times out in {timeouts:.1f} % of trials" in folder
+  assert f"{len(passing)} of the 9 metric cells pass" in folder
 
 
 BENCH = ROOT / "analysis" / "results" / "benchmarks"
@@ -775,7 +851,7 @@ def test_readme_physics_figures_come_from_the_model_config_and_benchmarks(table1
 
 
 def test_readme_sensing_and_rollout_figures_are_the_code_constants():
-  from mjx_swarm import params
+  from mjx_swarm import params, sensing
   from mjx_swarm.engines import mujoco as c_engine
   from mjx_swarm.sweep import chunk
 
@@ -785,7 +861,11 @@ def test_readme_sensing_and_rollout_figures_are_the_code_constants():
   rays = ", ".join(map(signed, params.RAY_ANGLES))
   assert_quoted(
     readme_between("**Sensing**", "**Controller**"),
-    [f"a front obstacle sensor of three rays ({rays} rad)"],
+    [
+      f"a front obstacle sensor of three rays ({rays} rad)",
+      f"avoidance reads those within {math.degrees(sensing.FRONT_HALF_ANGLE_RAD):g}° of the "
+      "heading",
+    ],
   )
   assert_quoted(
     readme_between("**Rollout**", "## Metrics"),
