@@ -376,6 +376,36 @@ def test_readme_chen_sensors_paragraph_numbers_come_from_its_trials():
   timeouts = 100 * (1 - rates["scalene_triangle"] / 100)
   assert f"The triangle times out in {timeouts:.1f} % of trials" in folder
   assert f"{len(passing)} of the 9 metric cells pass" in folder
+  # The triangle's timeouts: the final pose's polygon against the walls and the goal.
+  from mjx_swarm import config, shapes
+
+  tri = trials[trials.object_shape == "scalene_triangle"]
+  s = config.make(object_shape="scalene_triangle", object_size_m=tri.object_size_m.iloc[0])
+  poly = shapes.object_polygon("scalene_triangle", s.object_size_m)
+  half = np.array([s.arena_width_m, s.arena_height_m]) / 2
+
+  def wall_and_goal(r):
+    th = np.radians(r.final_theta_deg)
+    v = poly @ np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]]).T
+    v = v + [r.final_x_m, r.final_y_m]
+    wall = np.min(np.r_[half - v.max(axis=0), half + v.min(axis=0)])
+    return wall, shapes.point_polygon_distance(np.array(s.goal_pos), v)
+
+  out = {
+    st: np.array([wall_and_goal(r) for r in g.itertuples()]) for st, g in tri.groupby("status")
+  }
+  pinned = int((out["timeout"][:, 0] < 0.01).sum())
+  shares = tri.groupby("status").share_circle_object.mean() * 100
+  assert_quoted(
+    folder,
+    [
+      f"{pinned} of its {len(out['timeout'])} timeouts end with the triangle within 1 cm of a wall",
+      f"no success ends closer than {100 * out['success'][:, 0].min():.1f} cm",
+      f"a median {np.median(out['timeout'][:, 1]):.2f} m from the goal",
+      f"{shares['timeout']:.1f} % of their time moving around the object there, against "
+      f"{shares['success']:.1f} % in successes",
+    ],
+  )
 
 
 BENCH = ROOT / "analysis" / "results" / "benchmarks"
