@@ -208,6 +208,10 @@ def test_sweep_summary_is_one_line_per_point_with_short_numbers():
   lines = sweep.per_point_summary(s, df).splitlines()
   rows = [ln for ln in lines[1:] if ln.split()[0].isdigit()]
   assert len(rows) == n  # one line per point, none pooled
+  head = lines[0].split()
+  assert head[1:4] == ["success", "timeout", "diverged"]  # the status values' own words
+  assert head[4:7] == ["time_s", "path_efficiency", "angular_error_deg"]  # the trials' columns
+  assert set(head[4:7]) <= set(df.columns)
   for pid, row in enumerate(rows):
     assert row.split()[:2] == [str(pid), "1/2"]
     assert f"{200.0 * pid + 0.123456789:.1f}" in row and "0.812" in row and "12.3" in row

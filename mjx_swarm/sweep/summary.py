@@ -31,18 +31,18 @@ def per_point_summary(sweep: Sweep, df: pd.DataFrame) -> str:
   """One line per point (never pooled over points): successes, timeouts, diverged trials, and
   mean ± sd over its successful trials of time, path efficiency and angular error."""
   lines = [
-    f"{'point':>5}  {'succ':>9}  {'tout':>4}  {'div':>4}  {'time_s':>13}  "
-    f"{'path_eff':>13}  {'ang_err_deg':>13}  varied",
+    f"{'point':>5}  {'success':>9}  {'timeout':>7}  {'diverged':>8}  {'time_s':>13}  "
+    f"{'path_efficiency':>15}  {'angular_error_deg':>17}  varied",
   ]
   for pid, g in df.groupby("point_id"):
     ok = g[g["status"] == "success"]
     values = sweep.points[int(pid)].values
     varied = ", ".join(f"{k}={format_value(v)}" for k, v in values.items()) or "base"
     lines.append(
-      f"{pid:>5}  {len(ok):>4}/{len(g):<4}  {(g['status'] == 'timeout').sum():>4}  "
-      f"{(g['status'] == 'diverged').sum():>4}  {_mean_sd(ok['time_s'], 1):>13}  "
-      f"{_mean_sd(ok['path_efficiency'], 3):>13}  "
-      f"{_mean_sd(ok['angular_error_deg'], 1):>13}  {varied}"
+      f"{pid:>5}  {len(ok):>4}/{len(g):<4}  {(g['status'] == 'timeout').sum():>7}  "
+      f"{(g['status'] == 'diverged').sum():>8}  {_mean_sd(ok['time_s'], 1):>13}  "
+      f"{_mean_sd(ok['path_efficiency'], 3):>15}  "
+      f"{_mean_sd(ok['angular_error_deg'], 1):>17}  {varied}"
     )
   lines.append("means ± sd over each point's successful trials; diverged trials are excluded")
   return "\n".join(lines)
