@@ -75,17 +75,17 @@ class Geometry:
   the image is ``width`` x ``height`` px with a text band of ``header`` px on top.
   """
 
-  half_w: float  # m
-  half_h: float  # m
-  goal_xy: tuple[float, float]  # m
-  goal_radius: float  # m
-  obj_poly: np.ndarray | None  # (k, 2) m, body frame; None for the circle
-  obj_radius: float  # m, half the swept diameter
-  robot_radius: float  # m
-  camera_range: float  # m
-  half_fov: float  # rad
+  half_width_m: float  # m
+  half_height_m: float  # m
+  goal_xy_m: tuple[float, float]  # m
+  goal_radius_m: float  # m
+  object_polygon_m: np.ndarray | None  # (k, 2) m, body frame; None for the circle
+  object_radius_m: float  # m, half the swept diameter
+  robot_radius_m: float  # m
+  camera_range_m: float  # m
+  half_fov_rad: float  # rad
   n_robots: int  # active slots (the rest are parked and not drawn)
-  control_dt: float  # s
+  control_period_s: float  # s
   width: int  # px
   height: int  # px
   header: int  # px
@@ -119,17 +119,17 @@ def geometry(s: config.Scenario, width: int = 640, label: str = "") -> Geometry:
   if s.object_shape != "circle":
     poly = shapes.object_polygon(s.object_shape, s.object_size_m, s.object_aspect, s.shape_vertices)
   return Geometry(
-    half_w=0.5 * s.arena_width_m,
-    half_h=0.5 * s.arena_height_m,
-    goal_xy=tuple(float(v) for v in s.goal_pos),
-    goal_radius=s.goal_radius_m,
-    obj_poly=poly,
-    obj_radius=s.object_radius_m,
-    robot_radius=s.robot_radius_m,
-    camera_range=s.camera_range_m,
-    half_fov=0.5 * math.radians(s.camera_fov_deg),
+    half_width_m=0.5 * s.arena_width_m,
+    half_height_m=0.5 * s.arena_height_m,
+    goal_xy_m=tuple(float(v) for v in s.goal_pos),
+    goal_radius_m=s.goal_radius_m,
+    object_polygon_m=poly,
+    object_radius_m=s.object_radius_m,
+    robot_radius_m=s.robot_radius_m,
+    camera_range_m=s.camera_range_m,
+    half_fov_rad=0.5 * math.radians(s.camera_fov_deg),
     n_robots=s.n_robots,
-    control_dt=s.substeps * s.dt_s,
+    control_period_s=s.substeps * s.dt_s,
     width=width,
     height=height,
     header=header,
@@ -144,7 +144,7 @@ def geometry(s: config.Scenario, width: int = 640, label: str = "") -> Geometry:
 def goal_at(geom: Geometry, frame: dict) -> tuple[float, float]:
   """Where the goal is in a frame: along the moving goal's waypoints, else fixed."""
   if geom.waypoints is None or "goal_s" not in frame:
-    return geom.goal_xy
+    return geom.goal_xy_m
   w, s = geom.waypoints, float(frame["goal_s"])
   for a, b in zip(w[:-1], w[1:], strict=True):
     n = float(np.linalg.norm(b - a))
@@ -220,14 +220,17 @@ def draw_frame(
   img = Image.new("RGB", (w, h), BACKGROUND)
   d = ImageDraw.Draw(img)
   # Arena floor and walls.
-  (x0, y0), (x1, y1) = px((-geom.half_w, geom.half_h)), px((geom.half_w, -geom.half_h))
+  (x0, y0), (x1, y1) = (
+    px((-geom.half_width_m, geom.half_height_m)),
+    px((geom.half_width_m, -geom.half_height_m)),
+  )
   wall = max(2, round(2.5 * k))
   d.rectangle([x0 - wall, y0 - wall, x1 + wall, y1 + wall], fill=WALL)
   d.rectangle([x0, y0, x1, y1], fill=FLOOR)
   # Obstacles; a moving goal's path and final goal ring; the goal disc.
   for poly in geom.obstacles:
     d.polygon([tuple(q) for q in px(poly)], fill=OBSTACLE_FILL, outline=WALL, width=max(1, k))
-  gr = geom.goal_radius * sc
+  gr = geom.goal_radius_m * sc
   if geom.waypoints is not None:
     if len(geom.waypoints) > 1:
       d.line([tuple(q) for q in px(geom.waypoints)], fill=GOAL_EDGE, width=max(1, k))
@@ -243,8 +246,8 @@ def draw_frame(
   ok = np.all(np.isfinite(robots), axis=1)
   over = Image.new("RGBA", (w, h), (0, 0, 0, 0))
   od = ImageDraw.Draw(over)
-  cr = geom.camera_range * sc
-  fov = math.degrees(2 * geom.half_fov)
+  cr = geom.camera_range_m * sc
+  fov = math.degrees(2 * geom.half_fov_rad)
   for (x, y, th), b, good in zip(robots, beh, ok, strict=True):
     if not good:
       continue
@@ -269,20 +272,20 @@ def draw_frame(
   ox, oy, oth = (float(v) for v in np.asarray(frame["obj_pose"], float))
   if math.isfinite(ox + oy + oth):
     c, s_ = math.cos(oth), math.sin(oth)
-    if geom.obj_poly is None:
+    if geom.object_polygon_m is None:
       cx, cy = px((ox, oy))
-      r = geom.obj_radius * sc
+      r = geom.object_radius_m * sc
       d.ellipse(
         [cx - r, cy - r, cx + r, cy + r], fill=OBJECT_FILL, outline=OBJECT_EDGE, width=max(1, k)
       )
     else:
       rot = np.array([[c, -s_], [s_, c]])
-      verts = px(geom.obj_poly @ rot.T + np.array([ox, oy]))
+      verts = px(geom.object_polygon_m @ rot.T + np.array([ox, oy]))
       d.polygon([tuple(p) for p in verts], fill=OBJECT_FILL, outline=OBJECT_EDGE, width=max(1, k))
-    tip = px((ox + 0.85 * geom.obj_radius * c, oy + 0.85 * geom.obj_radius * s_))
+    tip = px((ox + 0.85 * geom.object_radius_m * c, oy + 0.85 * geom.object_radius_m * s_))
     d.line([tuple(px((ox, oy))), tuple(tip)], fill=OBJECT_MARK, width=max(1, round(1.5 * k)))
   # Robots, coloured by behaviour, with a heading line from the centre past the rim.
-  rr = geom.robot_radius * sc
+  rr = geom.robot_radius_m * sc
   failed = np.asarray(frame.get("failed", np.zeros(len(ok), bool)))[: geom.n_robots]
   for (x, y, th), b, good, dead in zip(robots, beh, ok, failed, strict=True):
     if not good:
@@ -295,7 +298,7 @@ def draw_frame(
       width=max(1, k // 2),
     )
     hx, hy = px(
-      (x + 1.5 * geom.robot_radius * math.cos(th), y + 1.5 * geom.robot_radius * math.sin(th))
+      (x + 1.5 * geom.robot_radius_m * math.cos(th), y + 1.5 * geom.robot_radius_m * math.sin(th))
     )
     d.line([(cx, cy), (hx, hy)], fill=ROBOT_EDGE, width=max(1, k))
   _draw_header(d, geom, frame, k)
@@ -310,7 +313,7 @@ def _draw_header(d: ImageDraw.ImageDraw, geom: Geometry, frame: dict, k: int) ->
   fpx = _font_px(geom.width)
   font = _font(fpx * k)
   pad = max(3, geom.width // 160) * k
-  t = float(np.asarray(frame["steps"])) * geom.control_dt
+  t = float(np.asarray(frame["steps"])) * geom.control_period_s
   line1 = f"t = {t:.1f} s"
   if geom.label:
     line1 = f"{geom.label}   {line1}"

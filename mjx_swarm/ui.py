@@ -255,17 +255,17 @@ def geometry_of(s: config.Scenario) -> dict:
       .tolist()
     )
   return dict(
-    arena_w=s.arena_width_m,
-    arena_h=s.arena_height_m,
-    goal=list(s.goal_pos),
-    goal_r=s.goal_radius_m,
-    obj_poly=poly,
-    obj_r=s.object_radius_m,
-    robot_r=s.robot_radius_m,
-    cam_range=s.camera_range_m,
-    half_fov=0.5 * math.radians(s.camera_fov_deg),
+    arena_width_m=s.arena_width_m,
+    arena_height_m=s.arena_height_m,
+    goal_pos=list(s.goal_pos),
+    goal_radius_m=s.goal_radius_m,
+    object_polygon_m=poly,
+    object_radius_m=s.object_radius_m,
+    robot_radius_m=s.robot_radius_m,
+    camera_range_m=s.camera_range_m,
+    half_fov_rad=0.5 * math.radians(s.camera_fov_deg),
     n_robots=s.n_robots,
-    control_dt=s.substeps * s.dt_s,
+    control_period_s=s.substeps * s.dt_s,
   )
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+from pathlib import Path
 
 import pytest
 
@@ -173,3 +174,18 @@ def test_variables_are_json_with_a_group_each():
   assert {v["group"] for v in vs} >= {"robots", "object", "arena", "simulation"}
   shape = next(v for v in vs if v["name"] == "object_shape")
   assert shape["choices"] and "square" in shape["choices"]
+
+
+def test_the_page_reads_only_geometry_the_server_sends():
+  """Every field ui.js reads of an arena's geometry (``g.NAME`` in layoutOf and drawArena) is
+  a key of geometry_of's message, named as the scenario's (and Params') own fields."""
+  import re
+
+  js = (Path(ui.__file__).parent / "ui_static" / "ui.js").read_text(encoding="utf-8")
+  start = js.index("function layoutOf(g")
+  body = js[start : js.index("\n}\n", js.index("function drawArena(")) + 2]
+  read = set(re.findall(r"\bg\.(\w+)", body))
+  for shape in ("circle", "rectangle"):
+    sent = ui.geometry_of(config.make(object_shape=shape))
+    assert read and read <= set(sent), read - set(sent)
+  assert {"arena_width_m", "goal_radius_m", "object_radius_m", "robot_radius_m"} <= read

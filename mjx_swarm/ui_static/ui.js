@@ -194,9 +194,9 @@ function layoutOf(g, tw) {
   const font = Math.max(10, Math.min(18, Math.floor(tw / 42)));
   const pad = Math.max(3, Math.floor(tw / 160));
   const header = 2 * font + 3 * pad;
-  const scale = (tw - 2 * margin) / g.arena_w;
-  const h = header + Math.ceil(scale * g.arena_h) + 2 * margin;
-  return {margin, font, pad, header, scale, w: tw, h, ox: tw / 2, oy: header + margin + 0.5 * scale * g.arena_h};
+  const scale = (tw - 2 * margin) / g.arena_width_m;
+  const h = header + Math.ceil(scale * g.arena_height_m) + 2 * margin;
+  return {margin, font, pad, header, scale, w: tw, h, ox: tw / 2, oy: header + margin + 0.5 * scale * g.arena_height_m};
 }
 
 function newScene(msg) {
@@ -241,26 +241,26 @@ function draw() {
 
 function drawArena(ctx, g, L, f, trail, res, label) {
   const P = (x, y) => [L.ox + L.scale * x, L.oy - L.scale * y];
-  const hw = g.arena_w / 2, hh = g.arena_h / 2;
+  const hw = g.arena_width_m / 2, hh = g.arena_height_m / 2;
   const [x0, y0] = P(-hw, hh), [x1, y1] = P(hw, -hh);
   ctx.fillStyle = WALL;
   ctx.fillRect(x0 - 2.5, y0 - 2.5, x1 - x0 + 5, y1 - y0 + 5);
   ctx.fillStyle = FLOOR;
   ctx.fillRect(x0, y0, x1 - x0, y1 - y0);
-  const [gx, gy] = P(g.goal[0], g.goal[1]);
-  disc(ctx, gx, gy, g.goal_r * L.scale, GOAL_FILL, GOAL_EDGE, 1);
+  const [gx, gy] = P(g.goal_pos[0], g.goal_pos[1]);
+  disc(ctx, gx, gy, g.goal_radius_m * L.scale, GOAL_FILL, GOAL_EDGE, 1);
   // cones of sight, clipped to the arena
   ctx.save();
   ctx.beginPath();
   ctx.rect(x0, y0, x1 - x0, y1 - y0);
   ctx.clip();
-  const R = g.cam_range * L.scale;
+  const R = g.camera_range_m * L.scale;
   for (const [x, y, h, b] of f.robots) {
     if (x === null) continue;
     const [cx, cy] = P(x, y);
     ctx.beginPath();
-    if (g.half_fov >= Math.PI - 1e-3) ctx.arc(cx, cy, R, 0, 2 * Math.PI);
-    else { ctx.moveTo(cx, cy); ctx.arc(cx, cy, R, -h - g.half_fov, -h + g.half_fov); ctx.closePath(); }
+    if (g.half_fov_rad >= Math.PI - 1e-3) ctx.arc(cx, cy, R, 0, 2 * Math.PI);
+    else { ctx.moveTo(cx, cy); ctx.arc(cx, cy, R, -h - g.half_fov_rad, -h + g.half_fov_rad); ctx.closePath(); }
     ctx.fillStyle = rgb(colourOf(b), 0.12);
     ctx.fill();
   }
@@ -278,11 +278,11 @@ function drawArena(ctx, g, L, f, trail, res, label) {
   const [ox, oy, ot] = f.obj;
   if (ox !== null && oy !== null && ot !== null) {
     const [cx, cy] = P(ox, oy);
-    if (!g.obj_poly) disc(ctx, cx, cy, g.obj_r * L.scale, OBJ_FILL, OBJ_EDGE, 1);
+    if (!g.object_polygon_m) disc(ctx, cx, cy, g.object_radius_m * L.scale, OBJ_FILL, OBJ_EDGE, 1);
     else {
       const c = Math.cos(ot), s = Math.sin(ot);
       ctx.beginPath();
-      g.obj_poly.forEach(([vx, vy], k) => {
+      g.object_polygon_m.forEach(([vx, vy], k) => {
         const [px, py] = P(ox + c * vx - s * vy, oy + s * vx + c * vy);
         k ? ctx.lineTo(px, py) : ctx.moveTo(px, py);
       });
@@ -293,16 +293,16 @@ function drawArena(ctx, g, L, f, trail, res, label) {
       ctx.lineWidth = 1;
       ctx.stroke();
     }
-    const [tx, ty] = P(ox + 0.85 * g.obj_r * Math.cos(ot), oy + 0.85 * g.obj_r * Math.sin(ot));
+    const [tx, ty] = P(ox + 0.85 * g.object_radius_m * Math.cos(ot), oy + 0.85 * g.object_radius_m * Math.sin(ot));
     line(ctx, cx, cy, tx, ty, "#ffffff", 1.5);
   }
   // robots coloured by behaviour, with heading lines
-  const rr = g.robot_r * L.scale;
+  const rr = g.robot_radius_m * L.scale;
   for (const [x, y, h, b] of f.robots) {
     if (x === null) continue;
     const [cx, cy] = P(x, y);
     disc(ctx, cx, cy, rr, rgb(colourOf(b)), EDGE, 0.7);
-    const [hx, hy] = P(x + 1.5 * g.robot_r * Math.cos(h), y + 1.5 * g.robot_r * Math.sin(h));
+    const [hx, hy] = P(x + 1.5 * g.robot_radius_m * Math.cos(h), y + 1.5 * g.robot_radius_m * Math.sin(h));
     line(ctx, cx, cy, hx, hy, EDGE, 1);
   }
   // header: time and metrics
