@@ -236,3 +236,75 @@ def test_comparison_conventions_csv_recomputes_from_the_trials(folder):
     assert (r.real_mean, r.real_sd) == (real.loc[r.shape, mean_col], real.loc[r.shape, sd_col])
     assert r.within_1sd == (abs(x.mean() - r.real_mean) <= r.real_sd)
     _check_tests(r, x, r.real_mean, r.real_sd, n_real)
+
+
+SHAPE = ROOT / "analysis" / "results" / "shape"
+SHAPE_ORDER = ("circle", "square", "rectangle", "triangle", "scalene_triangle", "pentagon")
+
+
+@pytest.mark.skipif(not (SHAPE / "data" / "trials.parquet").is_file(), reason="no shape study")
+def test_shape_study_readme_recomputes_from_its_trials():
+  """analysis/results/shape/README.md: how many trials ran per point (from the provenance), each
+  row of its table (ours from the trials, the dissertation's from its reference table) and each
+  Spearman correlation of the direction-of-effect list."""
+  import json
+
+  from scipy import stats as ss
+
+  trials = pd.read_parquet(SHAPE / "data" / "trials.parquet")
+  prov = json.loads((SHAPE / "data" / "provenance.json").read_text())
+  text = (SHAPE / "README.md").read_text(encoding="utf-8")
+  counts = trials.groupby(["controller", "object_shape"]).size()
+  per = int(prov["trials_per_point"])
+  assert (
+    len(counts) == 12
+    and (counts == per).all()
+    and not trials.duplicated(["point_id", "trial"]).any()
+  )
+  assert f"{per} trials per point ({len(trials):,} in all)" in text
+  assert f"ran in {prov['wall_s']:.0f} s" in text
+  ok = trials[trials.status == "success"]
+  ref = pd.read_csv(ROOT / "analysis" / "reference" / "seed_shape_sweep.csv", comment="#")
+  ref = ref.set_index("shape")
+  for c in ("seed", "chen2015"):
+    for s in SHAPE_ORDER:
+      a = trials[(trials.controller == c) & (trials.object_shape == s)]
+      o = ok[(ok.controller == c) & (ok.object_shape == s)]
+      row = (
+        f"| {c} | {s.replace('_', ' ')} | {len(o)} / {len(a)} | "
+        f"{o.time_s.mean():.1f} ± {o.time_s.std():.1f} | "
+        f"{100 * o.path_efficiency.mean():.1f} ± {100 * o.path_efficiency.std():.1f} | "
+        f"{o.angular_error_deg.mean():.1f} ± {o.angular_error_deg.std():.1f} |"
+      )
+      assert row in text, row
+  for s in SHAPE_ORDER:
+    r = ref.loc[s]
+    row = (
+      f"| dissertation (4 trials) | {s.replace('_', ' ')} | 4 / 4 | "
+      f"{r.time_mean_s:.1f} ± {r.time_sd_s:.1f} | "
+      f"{r.path_eff_mean_pct:.1f} ± {r.path_eff_sd_pct:.1f} | "
+      f"{r.ae_mean_deg:.1f} ± {r.ae_sd_deg:.1f} |"
+    )
+    assert row in text, row
+  for col, name, rc, scale in (
+    ("time_s", "time", "time_mean_s", 1),
+    ("path_efficiency", "path efficiency", "path_eff_mean_pct", 100),
+    ("angular_error_deg", "angular error", "ae_mean_deg", 1),
+  ):
+    parts = []
+    for c in ("seed", "chen2015"):
+      m = (ok[ok.controller == c].groupby("object_shape")[col].mean() * scale).reindex(ref.index)
+      r = ss.spearmanr(m, ref[rc])
+      parts.append(f"`{c}` ρ = {r.statistic:.2f} (p = {r.pvalue:.2f})")
+      assert r.pvalue >= 0.05  # "None of the six correlations has p < 0.05"
+    assert f"- {name}: " + ", ".join(parts) + "." in text
+  times = ok.groupby(["controller", "object_shape"]).time_s.mean()
+  for c in ("seed", "chen2015"):
+    order = times[c].sort_values().index.tolist()
+    assert set(order[:3]) == {"rectangle", "scalene_triangle", "triangle"}
+    assert order[-1] == "circle" and order.index("square") == 3  # "the square is fourth"
+  assert set(ref.time_mean_s.sort_values().index[:3]) == {
+    "rectangle",
+    "scalene_triangle",
+    "triangle",
+  }
