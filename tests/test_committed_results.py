@@ -308,3 +308,50 @@ def test_shape_study_readme_recomputes_from_its_trials():
     "scalene_triangle",
     "triangle",
   }
+
+
+STUDIES = {"size": "object_size_m", "density": "object_density_kg_m2"}
+
+
+@pytest.mark.parametrize("name", sorted(STUDIES))
+def test_one_variable_study_readme_recomputes_from_its_trials(name):
+  """analysis/results/{size,density}/README.md: the trials per point (from the provenance),
+  each row of its table and each Spearman correlation of its direction-of-effect list, from
+  the trials."""
+  import json
+
+  from scipy import stats as ss
+
+  d, var = ROOT / "analysis" / "results" / name, STUDIES[name]
+  if not (d / "data" / "trials.parquet").is_file():
+    pytest.skip(f"no {name} study")
+  trials = pd.read_parquet(d / "data" / "trials.parquet")
+  prov = json.loads((d / "data" / "provenance.json").read_text())
+  text = (d / "README.md").read_text(encoding="utf-8")
+  per = int(prov["trials_per_point"])
+  counts = trials.groupby(["controller", var]).size()
+  assert (counts == per).all() and set(trials.controller) == {"seed", "chen2015"}
+  assert not trials.duplicated(["point_id", "trial"]).any()
+  assert f"{per} trials per point ({len(trials):,} in all)" in text
+  assert f"ran in\n{prov['wall_s']:.0f} s" in text or f"ran in {prov['wall_s']:.0f} s" in text
+  ok = trials[trials.status == "success"]
+  for c in ("seed", "chen2015"):
+    for v, a in trials[trials.controller == c].groupby(var):
+      o = ok[(ok.controller == c) & (ok[var] == v)]
+      row = (
+        f"| {c} | {v:g} | {len(o)} / {len(a)} | {o.time_s.mean():.1f} ± {o.time_s.std():.1f} | "
+        f"{100 * o.path_efficiency.mean():.1f} ± {100 * o.path_efficiency.std():.1f} | "
+        f"{o.angular_error_deg.mean():.1f} ± {o.angular_error_deg.std():.1f} |"
+      )
+      assert row in text, row
+  for col, label in (
+    ("time_s", "time"),
+    ("path_efficiency", "path efficiency"),
+    ("angular_error_deg", "angular error"),
+  ):
+    parts = []
+    for c in ("seed", "chen2015"):
+      m = ok[ok.controller == c].groupby(var)[col].mean()
+      r = ss.spearmanr(m.index.to_numpy(), m.to_numpy())
+      parts.append(f"`{c}` ρ = {r.statistic:.2f} (p = {r.pvalue:.2g})")
+    assert f"- {label}: " + ", ".join(parts) + "." in text
