@@ -310,19 +310,29 @@ def test_shape_study_readme_recomputes_from_its_trials():
   }
 
 
-STUDIES = {"size": "object_size_m", "density": "object_density_kg_m2"}
+# study -> (its variable, the direction the dissertation states per metric: + rises, - falls,
+# 0 no trend; sections 6.2.2 and 6.2.4)
+STUDIES = {
+  "size": ("object_size_m", {"time_s": "+", "path_efficiency": "-", "angular_error_deg": "0"}),
+  "density": (
+    "object_density_kg_m2",
+    {"time_s": "+", "path_efficiency": "0", "angular_error_deg": "-"},
+  ),
+}
+WORDS = {"+": "rises", "-": "falls", "0": "shows no trend"}
 
 
 @pytest.mark.parametrize("name", sorted(STUDIES))
 def test_one_variable_study_readme_recomputes_from_its_trials(name):
   """analysis/results/{size,density}/README.md: the trials per point (from the provenance),
-  each row of its table and each Spearman correlation of its direction-of-effect list, from
+  each row of its table, and each Spearman correlation of its direction-of-effect list with
+  its verdict against the direction the dissertation states (a trend where p < 0.05), from
   the trials."""
   import json
 
   from scipy import stats as ss
 
-  d, var = ROOT / "analysis" / "results" / name, STUDIES[name]
+  (var, stated), d = STUDIES[name], ROOT / "analysis" / "results" / name
   if not (d / "data" / "trials.parquet").is_file():
     pytest.skip(f"no {name} study")
   trials = pd.read_parquet(d / "data" / "trials.parquet")
@@ -353,5 +363,8 @@ def test_one_variable_study_readme_recomputes_from_its_trials(name):
     for c in ("seed", "chen2015"):
       m = ok[ok.controller == c].groupby(var)[col].mean()
       r = ss.spearmanr(m.index.to_numpy(), m.to_numpy())
-      parts.append(f"`{c}` ρ = {r.statistic:.2f} (p = {r.pvalue:.2g})")
-    assert f"- {label}: " + ", ".join(parts) + "." in text
+      sign = "0" if r.pvalue >= 0.05 else ("+" if r.statistic > 0 else "-")
+      verdict = "as the dissertation states" if sign == stated[col] else "unlike the dissertation"
+      parts.append(f"`{c}` ρ = {r.statistic:.2f} (p = {r.pvalue:.2g}), {verdict}")
+    line = f"- {label} (the dissertation: {WORDS[stated[col]]}): " + "; ".join(parts) + "."
+    assert line in text, line

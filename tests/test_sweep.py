@@ -495,7 +495,10 @@ def test_shipped_sweep_files():
     "polygon",
     "random_polygon",
   }
-  assert len(sweep.groups(files["shape"])) == 6
+  # One compile per (shape, controller): the collider and the policy are compile-time.
+  assert len(sweep.groups(files["shape"])) == 6 * len(config.CONTROLLERS)
+  for name in ("shape", "size", "density"):  # the dissertation's sweeps, for both controllers
+    assert {p.scenario.controller for p in files[name].points} == set(config.CONTROLLERS), name
   counts = [p.scenario.n_robots for p in files["robots"].points]
   assert min(counts) <= 2 and max(counts) >= 100 and len(sweep.groups(files["robots"])) == 1
   assert len({p.scenario.object_size_m for p in files["size"].points}) > 3
