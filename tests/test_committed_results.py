@@ -325,9 +325,10 @@ WORDS = {"+": "rises", "-": "falls", "0": "shows no trend"}
 @pytest.mark.parametrize("name", sorted(STUDIES))
 def test_one_variable_study_readme_recomputes_from_its_trials(name):
   """analysis/results/{size,density}/README.md: the trials per point (from the provenance),
-  each row of its table, and each Spearman correlation of its direction-of-effect list with
-  its verdict against the direction the dissertation states (a trend where p < 0.05), from
-  the trials."""
+  each row of its table (a point with fewer than 2 successes has no mean or sd), and each
+  Spearman correlation of its direction-of-effect list (the variable against the metric over
+  every successful trial) with its verdict against the direction the dissertation states (a
+  trend where p < 0.05), from the trials."""
   import json
 
   from scipy import stats as ss
@@ -348,11 +349,15 @@ def test_one_variable_study_readme_recomputes_from_its_trials(name):
   for c in ("seed", "chen2015"):
     for v, a in trials[trials.controller == c].groupby(var):
       o = ok[(ok.controller == c) & (ok[var] == v)]
-      row = (
-        f"| {c} | {v:g} | {len(o)} / {len(a)} | {o.time_s.mean():.1f} ± {o.time_s.std():.1f} | "
-        f"{100 * o.path_efficiency.mean():.1f} ± {100 * o.path_efficiency.std():.1f} | "
-        f"{o.angular_error_deg.mean():.1f} ± {o.angular_error_deg.std():.1f} |"
-      )
+      if len(o) < 2:  # no mean and sd to give: the row says so
+        row = f"| {c} | {v:g} | {len(o)} / {len(a)} | – | – | – |"
+      else:
+        row = (
+          f"| {c} | {v:g} | {len(o)} / {len(a)} | "
+          f"{o.time_s.mean():.1f} ± {o.time_s.std():.1f} | "
+          f"{100 * o.path_efficiency.mean():.1f} ± {100 * o.path_efficiency.std():.1f} | "
+          f"{o.angular_error_deg.mean():.1f} ± {o.angular_error_deg.std():.1f} |"
+        )
       assert row in text, row
   for col, label in (
     ("time_s", "time"),
@@ -361,8 +366,10 @@ def test_one_variable_study_readme_recomputes_from_its_trials(name):
   ):
     parts = []
     for c in ("seed", "chen2015"):
-      m = ok[ok.controller == c].groupby(var)[col].mean()
-      r = ss.spearmanr(m.index.to_numpy(), m.to_numpy())
+      # over the successful trials themselves (not the 7 point means, where a t-approximated
+      # p of a perfect order is near 0 however few the points)
+      o = ok[ok.controller == c]
+      r = ss.spearmanr(o[var].to_numpy(), o[col].to_numpy())
       sign = "0" if r.pvalue >= 0.05 else ("+" if r.statistic > 0 else "-")
       verdict = "as the dissertation states" if sign == stated[col] else "unlike the dissertation"
       parts.append(f"`{c}` ρ = {r.statistic:.2f} (p = {r.pvalue:.2g}), {verdict}")

@@ -497,10 +497,12 @@ def test_shipped_sweep_files():
   }
   # One compile per (shape, controller): the collider and the policy are compile-time.
   assert len(sweep.groups(files["shape"])) == 6 * len(config.CONTROLLERS)
-  for name in ("shape", "size", "density"):  # the dissertation's sweeps, for both controllers
+  for name in ("shape", "size", "robots", "density"):  # the dissertation's four, both controllers
     assert {p.scenario.controller for p in files[name].points} == set(config.CONTROLLERS), name
   counts = [p.scenario.n_robots for p in files["robots"].points]
-  assert min(counts) <= 2 and max(counts) >= 100 and len(sweep.groups(files["robots"])) == 1
+  # every count shares its controller's compile: the unused robot slots are parked
+  assert min(counts) <= 2 and max(counts) >= 100
+  assert len(sweep.groups(files["robots"])) == len(config.CONTROLLERS)
   assert len({p.scenario.object_size_m for p in files["size"].points}) > 3
   assert len({p.scenario.object_density_kg_m2 for p in files["density"].points}) > 3
   for name, f in files.items():
