@@ -108,6 +108,24 @@ class Geometry:
     return int(math.floor(r)), int(math.floor(c))
 
 
+def arena_facts(s: config.Scenario) -> dict:
+  """What any drawing of an arena of scenario ``s`` needs, in SI units and radians: the video
+  frames here (``geometry``) and the live page (``ui.geometry_of``) both start from it."""
+  poly = None
+  if s.object_shape != "circle":
+    poly = shapes.object_polygon(s.object_shape, s.object_size_m, s.object_aspect, s.shape_vertices)
+  return dict(
+    goal_radius_m=s.goal_radius_m,
+    object_polygon_m=poly,  # (k, 2) m, body frame; None for the circle
+    object_radius_m=s.object_radius_m,
+    robot_radius_m=s.robot_radius_m,
+    camera_range_m=s.camera_range_m,
+    half_fov_rad=0.5 * math.radians(s.camera_fov_deg),
+    n_robots=s.n_robots,
+    control_period_s=s.substeps * s.dt_s,
+  )
+
+
 def geometry(s: config.Scenario, width: int = 640, label: str = "") -> Geometry:
   """The picture of scenario ``s``, ``width`` px wide (height follows the arena's aspect)."""
   margin = max(6, width // 60)
@@ -115,21 +133,11 @@ def geometry(s: config.Scenario, width: int = 640, label: str = "") -> Geometry:
   scale = (width - 2 * margin) / s.arena_width_m
   arena_h = int(math.ceil(scale * s.arena_height_m))
   height = header + arena_h + 2 * margin
-  poly = None
-  if s.object_shape != "circle":
-    poly = shapes.object_polygon(s.object_shape, s.object_size_m, s.object_aspect, s.shape_vertices)
   return Geometry(
+    **arena_facts(s),
     half_width_m=0.5 * s.arena_width_m,
     half_height_m=0.5 * s.arena_height_m,
     goal_xy_m=tuple(float(v) for v in s.goal_pos),
-    goal_radius_m=s.goal_radius_m,
-    object_polygon_m=poly,
-    object_radius_m=s.object_radius_m,
-    robot_radius_m=s.robot_radius_m,
-    camera_range_m=s.camera_range_m,
-    half_fov_rad=0.5 * math.radians(s.camera_fov_deg),
-    n_robots=s.n_robots,
-    control_period_s=s.substeps * s.dt_s,
     width=width,
     height=height,
     header=header,

@@ -245,27 +245,16 @@ def _num(x, nd: int = 4):
 
 def geometry_of(s: config.Scenario) -> dict:
   """What the page needs to draw one arena of scenario ``s`` (SI units, radians)."""
-  from mjx_swarm import shapes
+  from mjx_swarm import render
 
-  poly = None
-  if s.object_shape != "circle":
-    poly = (
-      shapes.object_polygon(s.object_shape, s.object_size_m, s.object_aspect, s.shape_vertices)
-      .round(5)
-      .tolist()
-    )
+  facts = render.arena_facts(s)
+  if facts["object_polygon_m"] is not None:
+    facts["object_polygon_m"] = facts["object_polygon_m"].round(5).tolist()
   return dict(
     arena_width_m=s.arena_width_m,
     arena_height_m=s.arena_height_m,
     goal_pos=list(s.goal_pos),
-    goal_radius_m=s.goal_radius_m,
-    object_polygon_m=poly,
-    object_radius_m=s.object_radius_m,
-    robot_radius_m=s.robot_radius_m,
-    camera_range_m=s.camera_range_m,
-    half_fov_rad=0.5 * math.radians(s.camera_fov_deg),
-    n_robots=s.n_robots,
-    control_period_s=s.substeps * s.dt_s,
+    **facts,
   )
 
 
