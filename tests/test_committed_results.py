@@ -375,3 +375,33 @@ def test_one_variable_study_readme_recomputes_from_its_trials(name):
       parts.append(f"`{c}` ρ = {r.statistic:.2f} (p = {r.pvalue:.2g}), {verdict}")
     line = f"- {label} (the dissertation: {WORDS[stated[col]]}): " + "; ".join(parts) + "."
     assert line in text, line
+
+
+@pytest.mark.skipif(
+  not (ROOT / "analysis" / "results" / "size" / "data" / "trials.parquet").is_file(),
+  reason="no size study",
+)
+def test_size_study_reading_recomputes():
+  """The size study's reading: the robots that must push at once to beat the floor friction at
+  each size (from the scenario's own parameters), and the smallest circle's angular error over
+  the Table I circle's."""
+  import math
+
+  from mjx_swarm import config
+
+  d = ROOT / "analysis" / "results" / "size"
+  trials = pd.read_parquet(d / "data" / "trials.parquet")
+  text = " ".join((d / "README.md").read_text(encoding="utf-8").split())
+  need = []
+  for size in sorted(trials.object_size_m.unique()):
+    s = config.make(
+      object_shape="circle", object_size_m=float(size), object_density_kg_m2=1.7666198683200383
+    )
+    friction = s.object_friction * s.object_mass_kg * 9.81
+    need.append(math.ceil(friction / s.robot_push_force_n))
+  assert "needs " + ", ".join(map(str, need[:-1])) + f" and {need[-1]} robots" in text
+  ok = trials[trials.status == "success"]
+  ae = ok.groupby(["controller", "object_size_m"]).angular_error_deg.mean()
+  r = {c: ae[c, 0.2] / ae[c, 0.4] for c in ("seed", "chen2015")}
+  assert f"{r['seed']:.1f}× the 0.4 m circle for `seed` and {r['chen2015']:.1f}× for" in text
+  assert (trials[trials.object_size_m >= 0.8].status != "success").all()
