@@ -318,20 +318,32 @@ STUDIES = {
     "object_density_kg_m2",
     {"time_s": "+", "path_efficiency": "0", "angular_error_deg": "-"},
   ),
+  # 6.2.3: time "declines to a certain point at which it once again begins to increase", angular
+  # error "a similar although weaker trend", path efficiency no trend strong enough to read
+  "robots": ("n_robots", {"time_s": "U", "path_efficiency": "0", "angular_error_deg": "U"}),
 }
-WORDS = {"+": "rises", "-": "falls", "0": "shows no trend"}
+WORDS = {"+": "rises", "-": "falls", "0": "shows no trend", "U": "falls, then rises"}
+
+
+def _trend(x, y):
+  """Spearman's rho of y on x and its sign at p < 0.05 ("0": none, or no spread to rank)."""
+  from scipy import stats as ss
+
+  r = ss.spearmanr(x, y)
+  if not np.isfinite(r.pvalue) or r.pvalue >= 0.05:
+    return r, "0"
+  return r, "+" if r.statistic > 0 else "-"
 
 
 @pytest.mark.parametrize("name", sorted(STUDIES))
 def test_one_variable_study_readme_recomputes_from_its_trials(name):
-  """analysis/results/{size,density}/README.md: the trials per point (from the provenance),
+  """analysis/results/{size,density,robots}/README.md: the trials per point (from the provenance),
   each row of its table (a point with fewer than 2 successes has no mean or sd), and each
   Spearman correlation of its direction-of-effect list (the variable against the metric over
-  every successful trial) with its verdict against the direction the dissertation states (a
-  trend where p < 0.05), from the trials."""
+  every successful trial; for a fall-then-rise, on each side of the lowest point mean) with its
+  verdict against the direction the dissertation states (a trend where p < 0.05), from the
+  trials."""
   import json
-
-  from scipy import stats as ss
 
   (var, stated), d = STUDIES[name], ROOT / "analysis" / "results" / name
   if not (d / "data" / "trials.parquet").is_file():
@@ -366,13 +378,27 @@ def test_one_variable_study_readme_recomputes_from_its_trials(name):
   ):
     parts = []
     for c in ("seed", "chen2015"):
-      # over the successful trials themselves (not the 7 point means, where a t-approximated
+      # over the successful trials themselves (not the point means, where a t-approximated
       # p of a perfect order is near 0 however few the points)
       o = ok[ok.controller == c]
-      r = ss.spearmanr(o[var].to_numpy(), o[col].to_numpy())
-      sign = "0" if r.pvalue >= 0.05 else ("+" if r.statistic > 0 else "-")
+      if stated[col] != "U":
+        r, sign = _trend(o[var].to_numpy(), o[col].to_numpy())
+        said = f"ρ = {r.statistic:.2f} (p = {r.pvalue:.2g})"
+      else:  # a fall up to the lowest mean (of points with 2 or more successes), a rise after
+        m = o.groupby(var)[col].agg(["mean", "size"])
+        m = m.loc[m["size"] >= 2, "mean"]
+        best = m.idxmin()
+        (r1, s1), (r2, s2) = (
+          _trend(part[var].to_numpy(), part[col].to_numpy())
+          for part in (o[o[var] <= best], o[o[var] >= best])
+        )
+        sign = "U" if (s1, s2) == ("-", "+") else s1 + s2
+        said = (
+          f"lowest at {best:g} ({m[best]:.1f}), ρ = {r1.statistic:.2f} (p = {r1.pvalue:.2g}) "
+          f"up to it and {r2.statistic:.2f} (p = {r2.pvalue:.2g}) from it"
+        )
       verdict = "as the dissertation states" if sign == stated[col] else "unlike the dissertation"
-      parts.append(f"`{c}` ρ = {r.statistic:.2f} (p = {r.pvalue:.2g}), {verdict}")
+      parts.append(f"`{c}` {said}, {verdict}")
     line = f"- {label} (the dissertation: {WORDS[stated[col]]}): " + "; ".join(parts) + "."
     assert line in text, line
 
