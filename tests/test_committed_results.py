@@ -403,31 +403,54 @@ def test_one_variable_study_readme_recomputes_from_its_trials(name):
     assert line in text, line
 
 
-@pytest.mark.skipif(
-  not (ROOT / "analysis" / "results" / "size" / "data" / "trials.parquet").is_file(),
-  reason="no size study",
-)
-def test_size_study_reading_recomputes():
-  """The size study's reading: the robots that must push at once to beat the floor friction at
-  each size (from the scenario's own parameters), and the smallest circle's angular error over
-  the Table I circle's."""
+def _robots_to_push(study: str, values) -> list[int]:
+  """Robots that must push at once to beat the object's floor friction, per swept value."""
   import math
 
   from mjx_swarm import config
 
-  d = ROOT / "analysis" / "results" / "size"
+  need = []
+  for v in values:
+    s = config.make(
+      object_shape="circle",
+      **(
+        {"object_size_m": float(v), "object_density_kg_m2": 1.7666198683200383}
+        if study == "size"
+        else {"object_size_m": 0.40, "object_density_kg_m2": float(v)}
+      ),
+    )
+    need.append(math.ceil(s.object_friction * s.object_mass_kg * 9.81 / s.robot_push_force_n))
+  return need
+
+
+@pytest.mark.parametrize("name", ["size", "density"])
+def test_one_variable_study_reading_recomputes(name):
+  """The reading of the size and density studies: the robots that must push at once at each
+  point (from the scenario's own parameters), and the figures each quotes from its trials."""
+  d = ROOT / "analysis" / "results" / name
+  if not (d / "data" / "trials.parquet").is_file():
+    pytest.skip(f"no {name} study")
+  var = STUDIES[name][0]
   trials = pd.read_parquet(d / "data" / "trials.parquet")
   text = " ".join((d / "README.md").read_text(encoding="utf-8").split())
-  need = []
-  for size in sorted(trials.object_size_m.unique()):
-    s = config.make(
-      object_shape="circle", object_size_m=float(size), object_density_kg_m2=1.7666198683200383
-    )
-    friction = s.object_friction * s.object_mass_kg * 9.81
-    need.append(math.ceil(friction / s.robot_push_force_n))
+  need = _robots_to_push(name, sorted(trials[var].unique()))
   assert "needs " + ", ".join(map(str, need[:-1])) + f" and {need[-1]} robots" in text
   ok = trials[trials.status == "success"]
-  ae = ok.groupby(["controller", "object_size_m"]).angular_error_deg.mean()
-  r = {c: ae[c, 0.2] / ae[c, 0.4] for c in ("seed", "chen2015")}
-  assert f"{r['seed']:.1f}× the 0.4 m circle for `seed` and {r['chen2015']:.1f}× for" in text
-  assert (trials[trials.object_size_m >= 0.8].status != "success").all()
+  means = ok.groupby(["controller", var])[["angular_error_deg", "path_efficiency"]].mean()
+  if name == "size":
+    ae = means.angular_error_deg
+    r = {c: ae[c, 0.2] / ae[c, 0.4] for c in ("seed", "chen2015")}
+    assert f"{r['seed']:.1f}× the 0.4 m circle for `seed` and {r['chen2015']:.1f}× for" in text
+    assert (trials[trials.object_size_m >= 0.8].status != "success").all()
+  else:
+    heavy = trials[trials.object_density_kg_m2 >= 6]
+    won = heavy[heavy.status == "success"]
+    assert f"{len(won)} of the {len(heavy)} trials succeed" in text
+    assert set(won.controller) == {"chen2015"} and set(won.object_density_kg_m2) == {6.0}
+    pe = 100 * means.path_efficiency
+    for c in ("seed", "chen2015"):
+      assert f"{pe[c, 0.5]:.0f} % to {pe[c, 4.0]:.0f} %" in text
+    table = ok[np.isclose(ok.object_density_kg_m2, 1.7666198683200383)]
+    n = trials[np.isclose(trials.object_density_kg_m2, 1.7666198683200383)].groupby("controller")
+    won = table.groupby("controller").size()
+    assert f"`seed` {won['seed']} / {n.size()['seed']} and `chen2015` {won['chen2015']} /" in text
