@@ -454,3 +454,62 @@ def test_one_variable_study_reading_recomputes(name):
     n = trials[np.isclose(trials.object_density_kg_m2, 1.7666198683200383)].groupby("controller")
     won = table.groupby("controller").size()
     assert f"`seed` {won['seed']} / {n.size()['seed']} and `chen2015` {won['chen2015']} /" in text
+
+
+COURSE = ROOT / "analysis" / "results" / "obstacle_course"
+
+
+@pytest.mark.skipif(not (COURSE / "data" / "trials.parquet").is_file(), reason="no course study")
+def test_obstacle_course_readme_and_table_recompute_from_its_trials():
+  """analysis/results/obstacle_course/: the trials per point (from the provenance), each row of
+  its README table, the successes above 100 % path efficiency it quotes, and the success counts
+  and mean times of `obstacle_course.csv` (written by `figures`), from the trials."""
+  import json
+
+  trials = pd.read_parquet(COURSE / "data" / "trials.parquet")
+  prov = json.loads((COURSE / "data" / "provenance.json").read_text())
+  text = (COURSE / "README.md").read_text(encoding="utf-8")
+  flat = " ".join(text.split())
+  per = int(prov["trials_per_point"])
+  assert (trials.groupby("point_id").size() == per).all() and trials.point_id.nunique() == 6
+  assert f"{per} trials per point ({len(trials):,} in all)" in text
+  assert f"ran in {prov['wall_s']:.0f} s" in flat
+
+  def layout(obstacles, waypoints) -> str:
+    if not isinstance(obstacles, str):
+      return "no obstacle"
+    # a fixed goal is one waypoint (the goal's own place), the moving goal three
+    return "the wall, fixed goal" if waypoints.count("(") == 2 else "the wall, moving goal"
+
+  trials = trials.assign(
+    layout=[layout(o, w) for o, w in zip(trials.obstacles, trials.goal_waypoints, strict=True)]
+  )
+  summary = pd.read_csv(COURSE / "obstacle_course.csv")
+  names = {
+    "no obstacle": "no obstacle",
+    "the wall, fixed goal": "1 obstacle, fixed goal",
+    "the wall, moving goal": "1 obstacle, moving goal (3 waypoints)",
+  }
+  for (lay, c), a in trials.groupby(["layout", "controller"]):
+    o = a[a.status == "success"]
+    if len(o) < 2:
+      row = f"| {lay} | {c} | {len(o)} / {len(a)} | – | – |"
+    else:
+      row = (
+        f"| {lay} | {c} | {len(o)} / {len(a)} | {o.time_s.mean():.1f} ± {o.time_s.std():.1f} | "
+        f"{100 * o.path_efficiency.mean():.1f} ± {100 * o.path_efficiency.std():.1f} |"
+      )
+    assert row in text, row
+    s = summary[(summary.variant == names[lay]) & (summary.controller == c)].iloc[0]
+    assert (s.n_trials, s.n_success) == (len(a), len(o))
+    if len(o):
+      assert s.time_s_mean == pytest.approx(o.time_s.mean(), rel=1e-6)
+    if lay == "the wall, fixed goal":
+      assert len(o) == 0  # "neither controller succeeds in any of its 20 trials"
+  moving = trials[(trials.layout == "the wall, moving goal") & (trials.status == "success")]
+  over = moving.groupby("controller").path_efficiency.apply(lambda x: int((x > 1).sum()))
+  n = moving.groupby("controller").size()
+  assert (
+    f"({over['seed']} of `seed`'s {n['seed']} successes, "
+    f"{over['chen2015']} of `chen2015`'s {n['chen2015']})" in flat
+  )
