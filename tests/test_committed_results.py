@@ -513,3 +513,50 @@ def test_obstacle_course_readme_and_table_recompute_from_its_trials():
     f"({over['seed']} of `seed`'s {n['seed']} successes, "
     f"{over['chen2015']} of `chen2015`'s {n['chen2015']})" in flat
   )
+
+
+FAULTS = ROOT / "analysis" / "results" / "faults"
+
+
+@pytest.mark.skipif(not (FAULTS / "data" / "trials.parquet").is_file(), reason="no faults study")
+def test_faults_readme_and_table_recompute_from_their_trials():
+  """analysis/results/faults/: the trials per point (from the provenance), every success count
+  of its README table, the counts its reading quotes, and `robustness.csv`'s successes, mean
+  times and failed robots (written by `figures`), from the trials."""
+  import json
+
+  trials = pd.read_parquet(FAULTS / "data" / "trials.parquet")
+  prov = json.loads((FAULTS / "data" / "provenance.json").read_text())
+  text = (FAULTS / "README.md").read_text(encoding="utf-8")
+  flat = " ".join(text.split())
+  per = int(prov["trials_per_point"])
+  assert (trials.groupby("point_id").size() == per).all() and trials.point_id.nunique() == 48
+  assert f"{per} trials per point ({len(trials):,} in all)" in text
+  assert f"ran in {prov['wall_s']:.0f} s" in flat
+  keys = ["controller", "fault_kind", "fault_time_spread_s", "fault_fraction"]
+  won = trials.assign(won=trials.status == "success").groupby(keys).won.agg(["sum", "size"])
+  fractions = sorted(trials.fault_fraction.unique())
+  for c in ("seed", "chen2015"):
+    for k in ("stop", "sensing"):
+      for spread, when in ((0.0, "at the start"), (300.0, "over 0–300 s")):
+        cells = ["{} / {}".format(*won.loc[(c, k, spread, f), ["sum", "size"]]) for f in fractions]
+        row = f"| {c} | {k} | {when} | " + " | ".join(cells) + " |"
+        assert row in text, row
+  w = won["sum"]
+  assert w["seed", "stop", 0.0, 0.7] == w["seed", "sensing", 0.0, 0.7] == 0
+  assert f"`chen2015` {w['chen2015', 'stop', 0.0, 0.7]} of 10 (`stop`) and" in flat
+  assert f"{w['chen2015', 'sensing', 0.0, 0.7]} of 10 (`sensing`)" in flat
+  late = [w[c, k, 300.0, 0.7] for c in ("seed", "chen2015") for k in ("stop", "sensing")]
+  assert f"({min(late)} to {max(late)} of 10 at 0.7)" in flat
+  stop, blind = w["seed", "stop", 0.0, 0.3], w["seed", "sensing", 0.0, 0.3]
+  assert f"({stop} of 10 at 0.3, against {blind} of 10 for `sensing`)" in flat
+  table = pd.read_csv(FAULTS / "robustness.csv").set_index(keys)
+  live = trials[trials.status != "diverged"]
+  for key, a in live.groupby(keys):
+    if key[-1] == 0.0:  # the fault-free rows pool the identical scenarios of the other keys
+      continue
+    r, ok = table.loc[key], a[a.status == "success"]
+    assert (r.n_trials, r.n_success) == (len(a), len(ok)), key
+    assert r.n_failed_mean == pytest.approx(a.n_failed.mean())
+    if len(ok):
+      assert r.time_s_mean == pytest.approx(ok.time_s.mean(), rel=1e-6)
