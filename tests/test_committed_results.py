@@ -459,21 +459,30 @@ def test_one_variable_study_reading_recomputes(name):
 COURSE = ROOT / "analysis" / "results" / "obstacle_course"
 
 
+def _study_folder(d: Path, n_points: int) -> tuple[pd.DataFrame, str, str]:
+  """A study folder's trials, README and README on one line, after checking that every one of
+  its n_points points ran the provenance's trials per point, and that the README says how
+  many ran and in how long."""
+  import json
+
+  trials = pd.read_parquet(d / "data" / "trials.parquet")
+  prov = json.loads((d / "data" / "provenance.json").read_text())
+  text = (d / "README.md").read_text(encoding="utf-8")
+  flat = " ".join(text.split())
+  per = int(prov["trials_per_point"])
+  counts = trials.groupby("point_id").size()
+  assert (counts == per).all() and len(counts) == n_points
+  assert f"{per} trials per point ({len(trials):,} in all)" in text
+  assert f"ran in {prov['wall_s']:.0f} s" in flat
+  return trials, text, flat
+
+
 @pytest.mark.skipif(not (COURSE / "data" / "trials.parquet").is_file(), reason="no course study")
 def test_obstacle_course_readme_and_table_recompute_from_its_trials():
   """analysis/results/obstacle_course/: the trials per point (from the provenance), each row of
   its README table, the successes above 100 % path efficiency it quotes, and the success counts
   and mean times of `obstacle_course.csv` (written by `figures`), from the trials."""
-  import json
-
-  trials = pd.read_parquet(COURSE / "data" / "trials.parquet")
-  prov = json.loads((COURSE / "data" / "provenance.json").read_text())
-  text = (COURSE / "README.md").read_text(encoding="utf-8")
-  flat = " ".join(text.split())
-  per = int(prov["trials_per_point"])
-  assert (trials.groupby("point_id").size() == per).all() and trials.point_id.nunique() == 6
-  assert f"{per} trials per point ({len(trials):,} in all)" in text
-  assert f"ran in {prov['wall_s']:.0f} s" in flat
+  trials, text, flat = _study_folder(COURSE, 6)
 
   def layout(obstacles, waypoints) -> str:
     if not isinstance(obstacles, str):
@@ -523,16 +532,7 @@ def test_faults_readme_and_table_recompute_from_their_trials():
   """analysis/results/faults/: the trials per point (from the provenance), every success count
   of its README table, the counts its reading quotes, and `robustness.csv`'s successes, mean
   times and failed robots (written by `figures`), from the trials."""
-  import json
-
-  trials = pd.read_parquet(FAULTS / "data" / "trials.parquet")
-  prov = json.loads((FAULTS / "data" / "provenance.json").read_text())
-  text = (FAULTS / "README.md").read_text(encoding="utf-8")
-  flat = " ".join(text.split())
-  per = int(prov["trials_per_point"])
-  assert (trials.groupby("point_id").size() == per).all() and trials.point_id.nunique() == 48
-  assert f"{per} trials per point ({len(trials):,} in all)" in text
-  assert f"ran in {prov['wall_s']:.0f} s" in flat
+  trials, text, flat = _study_folder(FAULTS, 48)
   keys = ["controller", "fault_kind", "fault_time_spread_s", "fault_fraction"]
   won = trials.assign(won=trials.status == "success").groupby(keys).won.agg(["sum", "size"])
   fractions = sorted(trials.fault_fraction.unique())
