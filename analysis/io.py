@@ -14,6 +14,8 @@ ID_COLUMNS = ("source", "point_id", "trial", "seed")
 # Outcomes of a trial (never scenario parameters): every column of `mjx_swarm.columns` and the
 # engine's count of control steps that lost contacts.
 OUTCOME_COLUMNS = (*columns.NAMES, "contact_overflow_steps")
+# How a trial ran, not what it simulated: its arenas' robot slots (parked ones included).
+RUN_COLUMNS = ("n_slots",)
 # The measured columns of `mjx_swarm.columns`, in the order the summaries describe them.
 METRICS = (
   "time_s",
@@ -139,7 +141,7 @@ def parameter_columns(trials: pd.DataFrame) -> list[str]:
   Returns:
       Parameter column names in table order.
   """
-  not_parameters = set(ID_COLUMNS + OUTCOME_COLUMNS + METRICS)
+  not_parameters = set(ID_COLUMNS + OUTCOME_COLUMNS + RUN_COLUMNS + METRICS)
   return [c for c in trials.columns if c not in not_parameters]
 
 

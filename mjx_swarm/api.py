@@ -50,8 +50,10 @@ def trials_frame(
   trial_ids: Sequence[int],
   seeds: Sequence[int],
   result: rollout.Result,
+  n_slots: int,
 ) -> pd.DataFrame:
-  """One row per trial: ids, the trial seed, every parameter and every metric."""
+  """One row per trial: ids, the trial seed, every parameter, every metric, the engine and the
+  arenas' robot slots (what a replay needs to repeat the physics: ``render.job_from_results``)."""
   rows = pd.DataFrame([s.as_row() for s in scenarios])
   ids = pd.DataFrame(
     {
@@ -63,6 +65,7 @@ def trials_frame(
   mets = pd.DataFrame(result.table)
   df = pd.concat([ids, rows, mets], axis=1)
   df["backend"] = result.backend
+  df["n_slots"] = int(n_slots)
   return df
 
 
@@ -88,7 +91,7 @@ def run_trials(
   seeds = [rollout.trial_seed(seed, pt, tr) for pt, tr in zip(point_ids, trial_ids, strict=True)]
   prep = rollout.prepare(scenarios, seeds, n_slots=n_slots)
   result = rollout.run(prep, backend=backend, record_every=record_every, progress=progress)
-  return trials_frame(scenarios, point_ids, trial_ids, seeds, result), result
+  return trials_frame(scenarios, point_ids, trial_ids, seeds, result, prep.static.n_slots), result
 
 
 def run(

@@ -578,14 +578,15 @@ def scenario_of_row(row) -> config.Scenario:
 def job_from_results(path: Path, point: int, trials: Sequence[int]) -> Job:
   """The trials (point, trial) of a results table, replayed from their rows' parameters and seed.
 
-  Robot slots are the table's largest robot count, as a sweep batches them, so the padding (and
-  so the physics) matches the run that wrote the table.
+  Robot slots are the rows' ``n_slots`` (the table's largest robot count in a table written
+  without that column, as sweeps then padded), so the padding (and so the physics) matches the
+  run that wrote the table.
   """
   df = read_table(path)
   for col in ("point_id", "trial", "seed", "n_robots"):
     if col not in df.columns:
       raise ValueError(f"{path}: the results table has no {col!r} column")
-  scenarios, seeds, labels, expected = [], [], [], []
+  scenarios, seeds, labels, expected, slots = [], [], [], [], []
   for t in trials:
     rows = df[(df["point_id"] == point) & (df["trial"] == t)]
     if rows.empty:
@@ -595,6 +596,8 @@ def job_from_results(path: Path, point: int, trials: Sequence[int]) -> Job:
         f"(the table has {len(have)} (point, trial) pairs, e.g. {have[:5]})"
       )
     row = rows.iloc[0]
+    # Tables written before the n_slots column padded every arena to the largest count.
+    slots.append(int(row["n_slots"]) if "n_slots" in row.index else int(df["n_robots"].max()))
     scenarios.append(scenario_of_row(row))
     seeds.append(int(row["seed"]))
     labels.append(f"point {point} trial {t}")
@@ -610,7 +613,7 @@ def job_from_results(path: Path, point: int, trials: Sequence[int]) -> Job:
     scenarios=scenarios,
     seeds=seeds,
     labels=labels,
-    n_slots=int(df["n_robots"].max()),
+    n_slots=max(slots),
     expected=expected,
     backend=backend,
   )

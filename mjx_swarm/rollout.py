@@ -35,6 +35,7 @@ __all__ = [
   "MujocoStepper",
   "Prepared",
   "Result",
+  "arena_slots",
   "checkpoint_from_arrays",
   "checkpoint_to_arrays",
   "control_step",
@@ -58,6 +59,18 @@ def resolve_backend(backend: str) -> str:
       return "mujoco"
     return "mjx-warp" if platform == "gpu" and warp_engine.available() else "mjx"
   return backend
+
+
+def arena_slots(backend: str, n_robots: int, shared: int) -> int:
+  """Robot slots of an arena with ``n_robots`` robots, in a sweep whose largest count is ``shared``.
+
+  The MJX engines compile one program per array shape, so their arenas all have ``shared``
+  slots and the unused ones are parked: a robot-count sweep compiles once. MuJoCo's C engine
+  steps each arena's own model and its controller compiles in seconds, while a parked slot costs
+  it nearly as much as a live one (20 robots step 10x slower in 100 slots, BENCHMARKS.md), so
+  there every arena has exactly its own robots.
+  """
+  return max(1, n_robots if backend == "mujoco" else shared)
 
 
 def engine_impl(backend: str):

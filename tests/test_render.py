@@ -197,7 +197,7 @@ def test_replay_from_results_table(tmp_path, capsys):
   assert "warning" not in captured.err, captured.err  # the replay matched the table
   assert (tmp_path / "video" / "render_p0_t0-1.gif").exists()
   job = render.job_from_results(tmp_path / "res" / "trials.parquet", 0, [1])
-  assert job.n_slots == 6 and job.scenarios == [s4]
+  assert job.n_slots == 6 == df["n_slots"][1] and job.scenarios == [s4]  # run_trials pads to 6
   assert job.seeds == [rollout.trial_seed(7, 0, 1)] == [int(df["seed"][1])]
   # Errors: a missing row, and scenario options together with --results.
   assert (

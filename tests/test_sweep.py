@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mjx_swarm import api, cli, config, rollout, shapes, sweep
+from mjx_swarm import api, cli, config, render, rollout, shapes, sweep
 
 # A small arena where 2-3 robots reach the object within a few seconds.
 TINY_VALUES = dict(
@@ -89,7 +89,11 @@ def test_grid_rows_and_columns(grid_run):
   got = df.groupby("point_id")[["n_robots", "object_density_kg_m2"]].first()
   assert [tuple(r) for r in got.itertuples(index=False)] == want
   assert list(df.seed) == [rollout.trial_seed(3, p, t) for p, t in ids]
-  assert len(sweep.groups(s)) == 1 and s.n_slots == 3  # a count sweep: one compile group
+  # A count sweep: one compile group on MJX (3 slots, the unused parked); on the C engine each
+  # count has its own arenas and compile group, and every row says which slots it ran in.
+  assert len(sweep.groups(s, "mjx")) == 1 and s.n_slots == s.slot_counts("mjx") == 3
+  assert len(sweep.groups(s, "mujoco")) == 2 and s.slot_counts("mujoco") == [2, 2, 3, 3]
+  assert list(df.n_slots) == list(df.n_robots) and res.provenance["n_slots"] == [2, 2, 3, 3]
   assert set(df.status) <= {"success", "timeout", "diverged"}
   traj = pd.read_parquet(out / "trajectories.parquet")
   assert list(traj.columns) == list(sweep.TRAJECTORY_COLUMNS)
@@ -139,6 +143,12 @@ def test_replay_equals_sweep_row(grid_run, capsys):
   rc = cli.main(["replay", s.source, "--point", "3", "--trial", "1", "--results", str(out)])
   assert rc == 0
   assert "matches the stored row" in capsys.readouterr().out
+  # A rendered replay takes the row's slots: its own count on the C engine; a table written
+  # before the n_slots column was padded to its largest count.
+  assert render.job_from_results(out, 0, [1]).n_slots == 2
+  old = res.trials.drop(columns="n_slots")
+  old.to_parquet(out.parent / "old.parquet")
+  assert render.job_from_results(out.parent / "old.parquet", 0, [1]).n_slots == 3
 
 
 def test_padding_matches_unpadded():
@@ -391,7 +401,7 @@ def test_diverged_point_marked_and_others_unaffected(tmp_path):
   normal = "[[points]]\nobject_height_m = 0.10\n"
   absurd = "[[points]]\nobject_height_m = 0.005\n"
   both = sweep.load(write(tmp_path, head + base + normal + absurd))
-  assert len(sweep.groups(both)) == 1
+  assert len(sweep.groups(both, "mujoco")) == 1
   res = sweep.run_sweep(both, tmp_path / "both")
   bad = res.trials[res.trials.point_id == 1]
   assert list(bad.status) == ["diverged"] * 3
@@ -496,13 +506,16 @@ def test_shipped_sweep_files():
     "random_polygon",
   }
   # One compile per (shape, controller): the collider and the policy are compile-time.
-  assert len(sweep.groups(files["shape"])) == 6 * len(config.CONTROLLERS)
+  for engine in ("mjx", "mujoco"):
+    assert len(sweep.groups(files["shape"], engine)) == 6 * len(config.CONTROLLERS)
   for name in ("shape", "size", "robots", "density"):  # the dissertation's four, both controllers
     assert {p.scenario.controller for p in files[name].points} == set(config.CONTROLLERS), name
   counts = [p.scenario.n_robots for p in files["robots"].points]
-  # every count shares its controller's compile: the unused robot slots are parked
+  # On MJX every count shares its controller's compile (the unused robot slots are parked); the
+  # C engine runs each count in arenas of its own size.
   assert min(counts) <= 2 and max(counts) >= 100
-  assert len(sweep.groups(files["robots"])) == len(config.CONTROLLERS)
+  assert len(sweep.groups(files["robots"], "mjx")) == len(config.CONTROLLERS)
+  assert len(sweep.groups(files["robots"], "mujoco")) == len(files["robots"].points)
   assert len({p.scenario.object_size_m for p in files["size"].points}) > 3
   assert len({p.scenario.object_density_kg_m2 for p in files["density"].points}) > 3
   for name, f in files.items():

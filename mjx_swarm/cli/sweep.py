@@ -256,7 +256,7 @@ def cmd_replay(args) -> int:
   varied = ", ".join(f"{k}={sweep_lib.format_value(v)}" for k, v in p.values.items()) or "base"
   print(
     f"sweep {sweep.name} point {args.point} ({varied}) trial {args.trial} "
-    f"seed {got['seed']} backend {got['backend']} n_slots {sweep.n_slots}"
+    f"seed {got['seed']} backend {got['backend']} n_slots {sweep.slots(args.point, got['backend'])}"
   )
   metric_cols = [c for c in got.index if c in METRIC_COLUMNS]
   for c in metric_cols:

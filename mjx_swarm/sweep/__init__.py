@@ -27,15 +27,18 @@ How the work is batched:
   friction...) are stacked per arena and vmapped through an in_axes tree
   (``engines.mjx.model_stacks``); controller numbers are a vmapped ``params.Params``. Varying
   them does not recompile.
-- Robot count: every arena of the sweep has ``n_slots`` = the largest ``n_robots`` of the sweep;
-  unused slots are parked below the floor and masked out of sensing and metrics, so a count sweep
-  compiles once. The same ``n_slots`` is used by ``replay``, so a replay is the same physics.
+- Robot count (``rollout.arena_slots``): on the MJX engines every arena of the sweep has
+  ``n_slots`` = the largest ``n_robots`` of the sweep; unused slots are parked below the floor
+  and masked out of sensing and metrics, so a count sweep compiles once. On MuJoCo's C engine a
+  parked slot costs nearly what a live one does and a compile takes seconds, so each point's
+  arenas have its own robot count (one compile group per count). ``replay`` uses the same slots,
+  so a replay is the same physics.
 - Points are grouped by ``params.Static``, i.e. by ``Scenario.static_key()`` (object shape,
   polygon vertices, controller, robot_collisions) plus the physics substeps per control step
-  (``control_dt_s / dt_s``). Each group is one compiled program: the object collider type
-  (cylinder or mesh) and its vertex count change the shapes of the model's and the sensing
-  arrays, the controller and collision switch change the code, and the substep count is a loop
-  bound. A shape sweep therefore compiles once per shape kind.
+  (``control_dt_s / dt_s``) and the robot slots. Each group is one compiled program: the object
+  collider type (cylinder or mesh) and its vertex count change the shapes of the model's and the
+  sensing arrays, the controller and collision switch change the code, and the substep count is a
+  loop bound. A shape sweep therefore compiles once per shape kind.
 - Memory-aware sizing: a group larger than device memory runs in as many arena slots as fit
   (a pool, below). The per-arena footprint is estimated from the MJX data of the group's
   model (nq, nv, contacts: ``jax.eval_shape(mjx.make_data)``, times a working factor for the
@@ -80,10 +83,10 @@ A second run into a folder that a running sweep holds is refused (``run_sweep``)
 ``--points P,Q`` runs only those points (the table then holds their trials alone); the same
 command without it later runs the rest, so a sweep can be split by point over several jobs.
 
-Replay: ``mjx-swarm replay FILE --point P --trial T`` runs that one trial alone, with the sweep's
-n_slots and the trial's seed, and prints its metrics; they equal the sweep's row exactly (tested
-on the mujoco backend, and on mjx on a CPU, where the replay pads its batch to two arenas: see
-``replay``). ``--results DIR`` compares with the stored row.
+Replay: ``mjx-swarm replay FILE --point P --trial T`` runs that one trial alone, with the robot
+slots the sweep gave it and the trial's seed, and prints its metrics; they equal the sweep's row
+exactly (tested on the mujoco backend, and on mjx on a CPU, where the replay pads its batch to two
+arenas: see ``replay``). ``--results DIR`` compares with the stored row.
 
 Multi-device and multi-host: on the mjx backend the arena axis is sharded over every visible
 device (``jax.sharding.NamedSharding`` over a 1-D ``Mesh`` in ``engines.mjx.run``; the mjx-warp

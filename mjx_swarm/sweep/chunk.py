@@ -95,7 +95,7 @@ def run_chunk(
   n_rec = chunk.n_record if chunk.record_every else 0
   scenarios = [sweep.points[pid].scenario for pid, _ in jobs]
   seeds = [rollout.trial_seed(sweep.seed, pid, tr) for pid, tr in jobs]
-  prep = rollout.prepare(scenarios, seeds, n_slots=sweep.n_slots)
+  prep = rollout.prepare(scenarios, seeds, n_slots=sweep.slots(jobs[0][0], backend))
   if models is not None:
     # One model list per group, so every chunk of the group has one in_axes tree (and program).
     keys = list(models)
@@ -116,6 +116,7 @@ def run_chunk(
       [jobs[i][1] for i in ids],
       [seeds[i] for i in ids],
       res,
+      prep.static.n_slots,
     )
 
   emitted = np.zeros(n, bool)
@@ -186,7 +187,7 @@ def _group_models(sweep: Sweep, group: Group) -> dict:
   for pid in group.point_ids:
     s = sweep.points[pid].scenario
     if s not in models:
-      models[s] = scene.build_model(s, sweep.n_slots)
+      models[s] = scene.build_model(s, group.static.n_slots)
   return models
 
 
@@ -204,7 +205,7 @@ def replay(sweep: Sweep, point_id: int, trial: int, *, backend: str | None = Non
       f"0..{sweep.trials - 1} (--trials raises the count)"
     )
   backend = rollout.resolve_backend(sweep.backend if backend is None else backend)
-  gi, group = next((i, g) for i, g in enumerate(groups(sweep)) if point_id in g.point_ids)
+  gi, group = next((i, g) for i, g in enumerate(groups(sweep, backend)) if point_id in g.point_ids)
   size = 1 if backend == "mujoco" else max(2, n_devices(backend))
   chunk = Chunk(group=gi, jobs=[(point_id, trial)], size=size, record_every=0)
   df, _, _ = run_chunk(sweep, chunk, backend, _group_models(sweep, group))

@@ -30,10 +30,11 @@ class Group:
   point_ids: list[int]
 
 
-def groups(sweep: Sweep) -> list[Group]:
+def groups(sweep: Sweep, backend: str) -> list[Group]:
+  """The compile groups of ``sweep`` on ``backend`` (a resolved engine name)."""
   out: dict[params_lib.Static, Group] = {}
   for p in sweep.points:
-    st = params_lib.static_of(p.scenario, sweep.n_slots)
+    st = params_lib.static_of(p.scenario, sweep.slots(p.point_id, backend))
     out.setdefault(st, Group(static=st, point_ids=[])).point_ids.append(p.point_id)
   return list(out.values())
 
@@ -125,7 +126,7 @@ def plan(
   """
   resumable = set(inflight)
   chunks = []
-  for gi, g in enumerate(groups(sweep)):
+  for gi, g in enumerate(groups(sweep, backend)):
     todo = [
       (pid, tr)
       for pid in g.point_ids
@@ -145,7 +146,7 @@ def plan(
       every = max(1, round(sweep.trajectory_every_s / dt))
     jobs = rec + rest  # one pool of `size` slots runs them all, the recorded ones first
     if jobs:
-      model = scene.build_model(sweep.points[g.point_ids[0]].scenario, sweep.n_slots)
+      model = scene.build_model(sweep.points[g.point_ids[0]].scenario, g.static.n_slots)
       size = max(chunk_size(model, backend, len(jobs), limit, share), len(rec) + len(cont))
       size = -(-size // n_devices(backend)) * n_devices(backend)
       chunks.append(

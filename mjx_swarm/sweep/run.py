@@ -216,8 +216,8 @@ def _run_sweep(
   log(
     f"sweep {sweep.name}: {len(selected)} point(s){only} x {sweep.trials} trials = {n_total}; "
     f"{reused} finished on disk, {n_todo} to run in {len(chunks)} chunk(s) on {backend} "
-    f"({n_devices(backend)} device(s)), {len(groups(sweep))} compile group(s), "
-    f"n_slots {sweep.n_slots}"
+    f"({n_devices(backend)} device(s)), {len(groups(sweep, backend))} compile group(s), "
+    f"n_slots {sweep.slot_counts(backend)}"
     + (f"; {len(inflight)} continue from checkpoints" if inflight else "")
   )
   if writer:
@@ -257,7 +257,7 @@ def _run_sweep(
 
   bar = None if raw_bar is None else bar
   compile_s, ran = 0.0, 0
-  group_list = groups(sweep)
+  group_list = groups(sweep, backend)
   models_cache: dict[int, dict] = {}
   session_frames = []  # what this call ran (what a process other than 0 returns)
   lock = threading.Lock()  # pools of several threads write parts
@@ -460,10 +460,10 @@ def _finish(
     n_trials=len(trials),
     n_points=len(sweep.points),
     trials_per_point=sweep.trials,
-    n_slots=sweep.n_slots,
+    n_slots=sweep.slot_counts(backend),
     backend=backend,
     points_run=None if len(selected) == len(sweep.points) else list(selected),
-    compile_groups=len(groups(sweep)),
+    compile_groups=len(groups(sweep, backend)),
     wall_s=sum(s.get("wall_s", 0.0) for s in sessions),
     compile_s=sum(s.get("compile_s", 0.0) for s in sessions),
     sessions=sessions,

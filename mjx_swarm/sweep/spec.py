@@ -64,8 +64,20 @@ class Sweep:
 
   @property
   def n_slots(self) -> int:
-    """Robot slots of every arena: the largest robot count of the sweep (at least 1)."""
+    """Robot slots shared by every arena on the MJX engines: the sweep's largest robot count."""
     return max(1, max(p.scenario.n_robots for p in self.points))
+
+  def slots(self, point_id: int, backend: str) -> int:
+    """Robot slots of a point's arenas on ``backend`` (a resolved engine name): ``n_slots`` on
+    the MJX engines, the point's own robot count on the C engine (``rollout.arena_slots``)."""
+    from mjx_swarm import rollout
+
+    return rollout.arena_slots(backend, self.points[point_id].scenario.n_robots, self.n_slots)
+
+  def slot_counts(self, backend: str) -> int | list[int]:
+    """The arenas' robot slots: one count if every point has the same, else one per point."""
+    counts = [self.slots(p.point_id, backend) for p in self.points]
+    return counts[0] if len(set(counts)) == 1 else counts
 
   def resolved(self, backend: str | None = None) -> dict:
     """Everything that determines the results, as JSON-able data."""
@@ -74,7 +86,7 @@ class Sweep:
       seed=self.seed,
       trials=self.trials,
       backend=self.backend if backend is None else backend,
-      n_slots=self.n_slots,
+      n_slots=self.slot_counts(self.backend if backend is None else backend),
       trajectory_trials=self.trajectory_trials,
       trajectory_every_s=self.trajectory_every_s,
       base=_jsonable(self.base),
@@ -327,7 +339,7 @@ def point_hash(sweep: Sweep, point_id: int, backend: str) -> str:
     dict(
       scenario=_jsonable(dataclasses.asdict(s)),
       seed=sweep.seed,
-      n_slots=sweep.n_slots,
+      n_slots=sweep.slots(point_id, backend),
       backend=backend,
       point_id=point_id,
     )
