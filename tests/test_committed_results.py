@@ -327,9 +327,13 @@ WORDS = {"+": "rises", "-": "falls", "0": "shows no trend", "U": "falls, then ri
 
 def _trend(x, y):
   """Spearman's rho of y on x and its sign at p < 0.05 ("0": none, or no spread to rank)."""
+  import warnings
+
   from scipy import stats as ss
 
-  r = ss.spearmanr(x, y)
+  with warnings.catch_warnings():  # one value to rank (a side of a fall-then-rise): rho is NaN
+    warnings.simplefilter("ignore", ss.ConstantInputWarning)
+    r = ss.spearmanr(x, y)
   if not np.isfinite(r.pvalue) or r.pvalue >= 0.05:
     return r, "0"
   return r, "+" if r.statistic > 0 else "-"
