@@ -564,3 +564,50 @@ def test_faults_readme_and_table_recompute_from_their_trials():
     assert r.n_failed_mean == pytest.approx(a.n_failed.mean())
     if len(ok):
       assert r.time_s_mean == pytest.approx(ok.time_s.mean(), rel=1e-6)
+
+
+NOISE = ROOT / "analysis" / "results" / "noise"
+NOISE_SOURCES = (  # sweeps/noise.toml's variables, one at a time, in its order
+  "noise_los_false_occluded",
+  "noise_los_false_visible",
+  "noise_camera_miss",
+  "noise_camera_range_m",
+  "noise_proximity_m",
+)
+
+
+def _noise_cell(a: pd.DataFrame) -> str:
+  """A README cell: successes of the trials a, and their mean time ("–" without a success)."""
+  ok = a[a.status == "success"]
+  return f"{len(ok)} / {len(a)} ({ok.time_s.mean():.0f} s)" if len(ok) else f"0 / {len(a)} (–)"
+
+
+@pytest.mark.skipif(not (NOISE / "data" / "trials.parquet").is_file(), reason="no noise study")
+def test_noise_readme_and_table_recompute_from_their_trials():
+  """analysis/results/noise/: the trials per point (from the provenance), every cell of its
+  README table (successes and mean time per controller, at each level of each noise source with
+  the others off), and `noise.csv`'s successes and mean times (written by `figures`)."""
+  trials, text, _ = _study_folder(NOISE, 42)
+  off = (trials[list(NOISE_SOURCES)] == 0).all(axis=1)
+  by = {c: trials[trials.controller == c] for c in ("seed", "chen2015")}
+  row = "| none | 0 | " + " | ".join(_noise_cell(by[c][off[by[c].index]]) for c in by) + " |"
+  assert row in text, row
+  table = pd.read_csv(NOISE / "noise.csv")
+  for (_, c), r in table[table.level == 0].groupby(["noise", "controller"]):
+    a = by[c][off[by[c].index]]  # every panel starts at the noise-free point
+    assert (r.n_trials.iloc[0], r.n_success.iloc[0]) == (len(a), (a.status == "success").sum())
+  for name in NOISE_SOURCES:
+    alone = (trials[[n for n in NOISE_SOURCES if n != name]] == 0).all(axis=1)
+    for level in sorted(trials.loc[alone & ~off, name].unique()):
+      cells = []
+      for c, a in by.items():
+        a = a[alone[a.index] & (a[name] == level)]
+        cells.append(_noise_cell(a))
+        r = table[(table.noise == name) & (table.level == level) & (table.controller == c)]
+        live, ok = a[a.status != "diverged"], a[a.status == "success"]
+        assert len(r) == 1 and r.n_trials.iloc[0] == len(live), (name, level, c)
+        assert r.n_success.iloc[0] == len(ok), (name, level, c)
+        if len(ok):
+          assert r.time_s_mean.iloc[0] == pytest.approx(ok.time_s.mean(), rel=1e-6)
+      row = f"| `{name}` | {level:g} | " + " | ".join(cells) + " |"
+      assert row in text, row
