@@ -67,7 +67,7 @@ def arena_slots(backend: str, n_robots: int, shared: int) -> int:
   The MJX engines compile one program per array shape, so their arenas all have ``shared``
   slots and the unused ones are parked: a robot-count sweep compiles once. MuJoCo's C engine
   steps each arena's own model and its controller compiles in seconds, while a parked slot costs
-  it nearly as much as a live one (20 robots step 10x slower in 100 slots, BENCHMARKS.md), so
+  it nearly as much as a live one (20 robots step 5x slower in 100 slots, BENCHMARKS.md), so
   there every arena has exactly its own robots.
   """
   return max(1, n_robots if backend == "mujoco" else shared)
