@@ -14,6 +14,7 @@ that share the one-family-at-a-time selection above; one module per study would 
 from __future__ import annotations
 
 import ast
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -451,7 +452,7 @@ def noise_figure(table: pd.DataFrame, trials: pd.DataFrame, out: Path, vector: s
     rows = table[table["noise"] == name]
     column = [panels[j], panels[len(names) + j]]
     _curves(column, rows, "level", keys, ("success_rate", "time_s"))
-    column[1].set_xlabel(label(name))
+    column[1].set_xlabel(textwrap.fill(label(name), 22))  # five labels side by side
   panels[0].set_ylabel(figures.metric_label("success_rate"))
   panels[len(names)].set_ylabel(figures.metric_label("time_s"))
   _finish(
