@@ -693,9 +693,10 @@ def test_readme_suite_times_are_dated_measurements():
   session's measurements, with the date, versions and machine."""
   text = readme_between("## Two commands", "**Versions.**")
   assert re.search(
-    r"On a 2-core machine the main job took \d+ s and the full suite "
-    r"[\d.]+ to [\d.]+ minutes, over three fresh-clone CI runs \(measured "
-    r"\d{4}-\d\d-\d\d, mujoco [\d.]+, jax [\d.]+, CPU\)",
+    r"On a 2-core machine the main job took \d+ s and the full suite [\d.]+ minutes on two "
+    r"pytest-xdist workers \(`\.ci/run` from a fresh clone, [\d.]+ minutes with the install; "
+    r"measured \d{4}-\d\d-\d\d, mujoco [\d.]+, jax [\d.]+, CPU; [\d.]+ minutes on one "
+    r"worker, `-n 0`\)",
     text,
   )
 
