@@ -12,6 +12,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from analysis import beyond
+
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "analysis" / "results" / "table1"
 FOLDERS = {  # results folder -> the (controller, shape) cells its trials hold
@@ -567,13 +569,7 @@ def test_faults_readme_and_table_recompute_from_their_trials():
 
 
 NOISE = ROOT / "analysis" / "results" / "noise"
-NOISE_SOURCES = (  # sweeps/noise.toml's variables, one at a time, in its order
-  "noise_los_false_occluded",
-  "noise_los_false_visible",
-  "noise_camera_miss",
-  "noise_camera_range_m",
-  "noise_proximity_m",
-)
+NOISE_SOURCES = beyond.NOISE_AXES  # the noise variables (only the names; the counts are recomputed)
 
 
 def _noise_cell(a: pd.DataFrame) -> str:
