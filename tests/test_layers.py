@@ -43,6 +43,7 @@ DRIVERS = (
   "mjx_swarm.render",
   "mjx_swarm.ui",
   "mjx_swarm.bench",
+  "mjx_swarm.crowd",
   "analysis",
 )
 HEAVY = ("jax", "jaxlib", "mujoco", "warp")  # what analysis must not load
