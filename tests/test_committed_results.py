@@ -607,3 +607,82 @@ def test_noise_readme_and_table_recompute_from_their_trials():
           assert r.time_s_mean.iloc[0] == pytest.approx(ok.time_s.mean(), rel=1e-6)
       row = f"| `{name}` | {level:g} | " + " | ".join(cells) + " |"
       assert row in text, row
+
+
+POLYGONS = ROOT / "analysis" / "results" / "polygons"
+POLYGON_KEYS = ["object_polygon_n_vertices", "object_polygon_aspect", "object_polygon_seed"]
+
+
+@pytest.mark.skipif(not (POLYGONS / "data" / "trials.parquet").is_file(), reason="no polygons")
+def test_polygons_readme_and_tables_recompute_from_their_trials():
+  """analysis/results/polygons/: the trials per point (from the provenance), every row of its two
+  README tables, the success counts, Wilson intervals, timeouts, masses and rank correlations
+  its reading quotes, and `polygons_overall.csv` (written by `figures`), from the trials."""
+  from scipy import stats as ss
+
+  trials, text, flat = _study_folder(POLYGONS, 280)
+  assert len(trials.drop_duplicates(POLYGON_KEYS)) == 140
+  for var in ("object_polygon_n_vertices", "object_polygon_aspect"):
+    for c in ("seed", "chen2015"):
+      for v, a in trials[trials.controller == c].groupby(var):
+        o = a[a.status == "success"]
+        row = (
+          f"| {c} | {v:g} | {len(a.drop_duplicates(POLYGON_KEYS))} | {len(o)} / {len(a)} | "
+          f"{o.time_s.mean():.1f} ± {o.time_s.std():.1f} |"
+        )
+        assert row in text, row
+  overall = pd.read_csv(POLYGONS / "polygons_overall.csv").set_index("controller")
+  ok = trials[trials.status == "success"]
+  for c, said in (
+    ("seed", "`seed` in {} of {} trials (95 % Wilson interval {:.1f}–{:.1f} %)"),
+    ("chen2015", "`chen2015` in {} of {} ({:.1f}–{:.1f} %)"),
+  ):
+    a = trials[trials.controller == c]
+    k, n = int((a.status == "success").sum()), len(a)
+    low, high = _wilson(k, n)
+    assert said.format(k, n, 100 * low, 100 * high) in flat
+    assert (overall.loc[c, "n_trials"], overall.loc[c, "n_success"]) == (n, k)
+    assert overall.loc[c, "success_rate_ci_low"] == pytest.approx(low, abs=1e-9)
+    assert overall.loc[c, "time_s_mean"] == pytest.approx(ok[ok.controller == c].time_s.mean())
+  won = trials.assign(won=trials.status == "success")
+  per_v = won.groupby(["controller", "object_polygon_n_vertices"]).won.sum()
+  per_a = won.groupby(["controller", "object_polygon_aspect"]).won.sum()
+  assert (
+    f"No vertex count falls below {per_v.min()} of 100 and no aspect below {per_a.min()}" in flat
+  )
+  lost = trials[trials.status != "success"]
+  assert (lost.status == "timeout").all()
+  assert sorted(map(tuple, lost[["controller", *POLYGON_KEYS]].drop_duplicates().to_numpy())) == [
+    ("chen2015", 3, 1.0, 4),
+    ("seed", 6, 1.0, 2),
+  ]
+  assert lost.controller.value_counts().to_dict() == {"seed": 2, "chen2015": 1}
+  polys = trials.drop_duplicates(POLYGON_KEYS)
+  grams = 1000 * polys.object_mass_kg
+  assert f"weighs {grams.min():.0f} to {grams.max():.0f} g" in flat
+  by_aspect = (1000 * polys.groupby("object_polygon_aspect").object_mass_kg.mean()).round()
+  assert (
+    f"{by_aspect[1.0]:.0f} g on average at aspect 1, {by_aspect[5.0]:.0f} g at aspect 5" in flat
+  )
+  for c, var, said in (
+    ("chen2015", "object_polygon_n_vertices", "ρ = {:.2f} against the vertex count, p = {:.2g}"),
+    ("chen2015", "object_polygon_aspect", "ρ = {:.2f} against the aspect, p = {:.2g}"),
+    ("seed", "object_polygon_aspect", "ρ = {:.2f} against the aspect, p = {:.2g}"),
+  ):
+    o = ok[ok.controller == c]
+    r = ss.spearmanr(o[var], o.time_s)
+    assert said.format(r.statistic, r.pvalue) in flat, (c, var)
+  means = ok.groupby("controller").time_s.mean()
+  assert f"`chen2015` takes {means['chen2015']:.1f} s on average" in flat
+  assert f"`seed` takes {means['seed']:.1f} s and slows" in flat
+  t = ok[ok.controller == "seed"].groupby("object_polygon_aspect").time_s.mean()
+  assert f"{t[2.0]:.1f} s at aspect 2, {t[5.0]:.1f} s at 5" in flat
+  main = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+  per = trials.groupby("point_id").size().iloc[0]
+  assert f"{per} of its 100 trials per polygon so far ({len(trials):,} trials" in main
+  k = won.groupby("controller").won.agg(["sum", "size"])
+  assert (
+    f"`seed` moves them to the goal in {k.loc['seed', 'sum']} of {k.loc['seed', 'size']} trials "
+    f"and `chen2015` in {k.loc['chen2015', 'sum']} of {k.loc['chen2015', 'size']}" in main
+  )
+  assert f"weigh {grams.min():.0f} to {grams.max():.0f} g" in main
