@@ -1,7 +1,7 @@
 """Who moves the object which way: the contact impulse on the object by the behaviour of each
 robot touching it, and the impulse on those robots by the robots pressing on them.
 
-`python -m mjx_swarm.crowd --robots 100 --arenas 8 --seconds 60 --variant "" --variant
+`python -m mjx_swarm.crowd --robots 20,100 --arenas 8 --seconds 60 --variant "" --variant
 chen_approach_avoid=true --out DIR` runs arenas of the Table I circle scenario (any variable can
 be set per variant) on MuJoCo's C engine and, at every control step, reads each contact of the
 object with a robot (`mj_contactForce`) and attributes its force to the behaviour that robot is
@@ -114,10 +114,11 @@ def variant_values(text: str) -> dict:
 
 
 def table(
-  n_robots: int, n_arenas: int, seconds: float, variants: list[str], **base
+  counts: list[int], n_arenas: int, seconds: float, variants: list[str], **base
 ) -> pd.DataFrame:
+  """``crowd.csv``: a row per robot count, variant and behaviour (``impulses`` per arena)."""
   rows = []
-  for v in variants:
+  for n_robots, v in ((n, v) for n in counts for v in variants):
     s = config.make(n_robots=n_robots, **{**base, **variant_values(v)})
     r = impulses(s, n_arenas, seconds)
     for i, name in enumerate(BEHAVIOURS):
@@ -142,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
   ap = argparse.ArgumentParser(
     prog="python -m mjx_swarm.crowd", description=__doc__.split("\n\n")[0]
   )
-  ap.add_argument("--robots", type=int, default=100)
+  ap.add_argument("--robots", default="100", help="robot counts, a comma list")
   ap.add_argument("--arenas", type=int, default=8)
   ap.add_argument("--seconds", type=float, default=60.0)
   ap.add_argument("--controller", default="chen2015")
@@ -151,7 +152,8 @@ def main(argv: list[str] | None = None) -> int:
   )
   ap.add_argument("--out", type=Path)
   a = ap.parse_args(argv)
-  t = table(a.robots, a.arenas, a.seconds, a.variant or [""], controller=a.controller)
+  counts = [int(n) for n in a.robots.split(",")]
+  t = table(counts, a.arenas, a.seconds, a.variant or [""], controller=a.controller)
   if a.out:
     a.out.mkdir(parents=True, exist_ok=True)
     t.to_csv(a.out / "crowd.csv", index=False)

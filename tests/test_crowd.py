@@ -2,6 +2,7 @@
 
 import mujoco
 import numpy as np
+import pytest
 from conftest import BEHIND, TINY, TRANSPORT
 
 from mjx_swarm import config, crowd, rollout
@@ -75,3 +76,27 @@ def test_impulses_are_deterministic():
   a, b = (crowd.impulses(s, n_arenas=1, seconds=3.0) for _ in range(2))
   for k in a:
     np.testing.assert_array_equal(a[k], b[k])
+
+
+def test_table_has_a_row_per_count_variant_and_behaviour():
+  """crowd.csv's rows: every (robot count, variant) has its 5 behaviours, whose time shares add
+  up to 1, and its numbers are those `impulses` gives for the same scenario."""
+  small = {k: v for k, v in TINY.items() if k != "n_robots"}
+  t = crowd.table([2, 3], 1, 2.0, ["", "chen_approach_avoid=true"], controller="chen2015", **small)
+  assert len(t) == 2 * 2 * len(crowd.BEHAVIOURS)
+  assert set(t.variant) == {"defaults", "chen_approach_avoid=true"}
+  np.testing.assert_allclose(t.groupby(["n_robots", "variant"]).time_share.sum(), 1.0)
+  r = crowd.impulses(config.make(controller="chen2015", n_robots=3, **small), 1, 2.0)
+  row = t[(t.n_robots == 3) & (t.variant == "defaults")]
+  np.testing.assert_array_equal(row.object_impulse_x_ns, r["object_ns"])
+  np.testing.assert_array_equal(row.relayed_impulse_x_ns, r["relayed_ns"])
+
+
+def test_a_variant_that_is_not_a_scenario_variable_is_refused():
+  assert crowd.variant_values("") == {}
+  assert crowd.variant_values("chen_approach_avoid=true n_robots=5") == {
+    "chen_approach_avoid": True,
+    "n_robots": 5,
+  }
+  with pytest.raises(SystemExit, match="'speed=2' is not NAME=VALUE"):
+    crowd.variant_values("speed=2")
