@@ -113,8 +113,10 @@ def baseline_mask(trials: pd.DataFrame, skip: str) -> pd.Series:
 
 
 def _keys(trials: pd.DataFrame, candidates: Sequence[str] = (), axis: str = "") -> list[str]:
-  """controller, then those of `EXTRA_KEYS` and the candidates (not `axis`) that vary."""
-  extra = [c for c in (*EXTRA_KEYS, *candidates) if c != axis and _varies(trials, c)]
+  """controller, then those of `EXTRA_KEYS`, the candidates and the switches the trials turn on
+  and off (`stats.sweep_flags`), each where it varies and is not `axis`."""
+  flags = stats.sweep_flags(trials)
+  extra = [c for c in (*EXTRA_KEYS, *candidates, *flags) if c != axis and _varies(trials, c)]
   return ["controller", *dict.fromkeys(extra)]
 
 
@@ -374,6 +376,8 @@ def _line_label(named: dict, varying: Sequence[str]) -> str:
     v = named[k]
     if isinstance(v, str) or k == "controller":
       parts.append(str(v).replace("_", " "))
+    elif isinstance(v, (bool, np.bool_)):
+      parts.append(f"{k.replace('_', ' ')} {'on' if v else 'off'}")
     else:
       parts.append(SHORT.get(k, f"{label(k)} = {{:g}}").format(v))
   return ", ".join(parts) or "all trials"

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis import figures, io, stats
+from analysis import figures, stats
 
 # comparison.csv: exactly these columns, one row per (controller, shape, metric).
 COMPARISON_COLUMNS = (
@@ -261,16 +261,7 @@ def convention_table(trials: pd.DataFrame) -> pd.DataFrame | None:
 
 def factors(trials: pd.DataFrame) -> list[str]:
   """Sweep axes (`stats.sweep_axes`) plus boolean parameters that vary within a condition."""
-  axes = stats.sweep_axes(trials)
-  points = io.point_parameters(trials)
-  flags = [
-    c
-    for c in points.columns
-    if pd.api.types.is_bool_dtype(points[c])
-    and c not in io.POINT_KEYS
-    and points.groupby(stats.CONDITION_KEYS)[c].nunique().max() > 1
-  ]
-  return axes + flags
+  return stats.sweep_axes(trials) + stats.sweep_flags(trials)
 
 
 def default_baseline(names: Sequence[str]) -> dict:

@@ -304,7 +304,8 @@ def sweep_curves(
 ) -> list[Path]:
   """Time, path efficiency, AE (mean, 95% CI over successes) and success rate against `axis`.
 
-  One line per controller and shape, and per value of the other sweep axes; lines are dodged
+  One line per controller and shape, and per value of the other sweep axes and of each switch
+  the trials turn on and off (`stats.sweep_flags`); lines are dodged
   sideways by 1% of the x range each so that their error bars stay apart.
 
   Args:
@@ -319,7 +320,8 @@ def sweep_curves(
   Returns:
       Written paths.
   """
-  keys = stats.CONDITION_KEYS + [a for a in axes if a != axis]
+  flags = stats.sweep_flags(trials)  # a switch the sweep turns on and off: a line per setting
+  keys = stats.CONDITION_KEYS + [a for a in axes if a != axis] + flags
   curves = stats.summarize(trials, [*keys, axis], stats.SHAPE_METRICS, n_boot, seed)
   varying = [k for k in keys if curves[k].nunique(dropna=False) > 1]
   lines = list(curves.groupby(keys, sort=False, dropna=False))
@@ -331,6 +333,8 @@ def sweep_curves(
     label = ", ".join(
       str(named[k]).replace("_", " ")
       if k in stats.CONDITION_KEYS
+      else f"{k.replace('_', ' ')} {'on' if named[k] else 'off'}"
+      if k in flags
       else f"{axis_label(k)} = {named[k]:g}"
       for k in varying
     )

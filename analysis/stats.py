@@ -450,6 +450,20 @@ def comparison_table(
   return sort_shapes(table, ["controller", "shape"])
 
 
+def sweep_flags(trials: pd.DataFrame) -> list[str]:
+  """Boolean parameters that vary within a (controller, shape) condition: switches a sweep turns
+  on and off. `sweep_axes` leaves them out (a switch is no x axis), so every table and figure
+  that pools the points of a condition along an axis keeps them apart by these."""
+  points = io.point_parameters(trials)
+  return [
+    c
+    for c in points.columns
+    if pd.api.types.is_bool_dtype(points[c])
+    and c not in io.POINT_KEYS
+    and points.groupby(CONDITION_KEYS)[c].nunique().max() > 1
+  ]
+
+
 def sweep_axes(trials: pd.DataFrame) -> list[str]:
   """Numeric parameters that vary across sweep points within a (controller, shape) condition.
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
+import pandas as pd
 import pytest
 from matplotlib.container import BarContainer, ErrorbarContainer
 from test_analysis import make_trials
@@ -78,3 +79,35 @@ def test_figures_command_takes_no_abbreviation(capsys):
   with pytest.raises(SystemExit) as e:
     cli.main(["results", "--n-boo", "5"])
   assert e.value.code == 2 and "--n-boo" in capsys.readouterr().err
+
+
+def test_a_switch_the_sweep_turns_on_and_off_gets_a_line_per_setting(monkeypatch, tmp_path):
+  """A boolean variable that varies within a condition is no x axis (`stats.sweep_axes`), but
+  its two settings must not be pooled into one line: sweep_curves draws each apart and names
+  it, and the flag counts as a factor."""
+  from analysis import fidelity
+
+  trials = make_trials().assign(source="fixture")
+  # every other point of each condition runs with the switch on: the same size axis twice
+  trials = pd.concat(
+    [trials.assign(chen_approach_avoid=False), trials.assign(chen_approach_avoid=True)],
+    ignore_index=True,
+  )
+  trials["point_id"] = trials.groupby(["point_id", "chen_approach_avoid"]).ngroup()
+  on = trials.chen_approach_avoid
+  trials.loc[on, "time_s"] += 100.0  # the switch matters
+  assert stats.sweep_axes(trials) == ["object_size_m"]
+  assert stats.sweep_flags(trials) == ["chen_approach_avoid"]
+  assert "chen_approach_avoid" in fidelity.factors(trials)
+  captured = {}
+  monkeypatch.setattr(figures, "_save", lambda fig, *a: captured.setdefault("fig", fig) and [])
+  figures.sweep_curves(trials, "object_size_m", ["object_size_m"], tmp_path, "svg", n_boot=50)
+  fig = captured["fig"]
+  labels = {c.get_label() for c in fig.axes[0].containers}
+  plt.close(fig)
+  n_conditions = trials.groupby(stats.CONDITION_KEYS).ngroups
+  assert len(labels) == 2 * n_conditions
+  assert {lab.rsplit(", ", 1)[-1] for lab in labels} == {
+    "chen approach avoid on",
+    "chen approach avoid off",
+  }
