@@ -686,3 +686,85 @@ def test_polygons_readme_and_tables_recompute_from_their_trials():
     f"and `chen2015` in {k.loc['chen2015', 'sum']} of {k.loc['chen2015', 'size']}" in main
   )
   assert f"weigh {grams.min():.0f} to {grams.max():.0f} g" in main
+
+
+CROWD = ROOT / "analysis" / "results" / "robots_chen_avoid"
+SENSORS_VARIANT = (
+  "chen_approach_avoid=true chen_sensed_object=true proximity_layout=epuck8 "
+  "chen_follow_boundary=true chen_search_speed=0.85 chen_approach_speed=0.8"
+)
+
+
+def _count_cell(a: pd.DataFrame) -> str:
+  ok = a[a.status == "success"]
+  mean = f"{ok.time_s.mean():.1f} ± {ok.time_s.std():.1f}" if len(ok) >= 2 else "–"
+  return f"{len(ok)} / {len(a)} | {mean}"
+
+
+@pytest.mark.skipif(not (CROWD / "data" / "trials.parquet").is_file(), reason="no crowd study")
+def test_crowd_study_readme_recomputes_from_crowd_csv_and_the_trials():
+  """analysis/results/robots_chen_avoid/: every row of its impulse table (from `crowd.csv`, as
+  `mjx_swarm.crowd` writes it), every row of its robot-count table (from its trials and the
+  chen2015 trials of ../robots/), and each number its readings quote."""
+  trials, text, flat = _study_folder(CROWD, 5)
+  assert set(trials.controller) == {"chen2015"} and trials.chen_approach_avoid.all()
+  crowd = pd.read_csv(CROWD / "crowd.csv")
+  names = {
+    "defaults": "defaults",
+    "chen_approach_avoid=true": "`chen_approach_avoid`",
+    SENSORS_VARIANT: "on its sensors",
+  }
+  assert set(crowd.variant) == set(names) and (crowd.seconds == 60).all()
+  cells = {}
+  for (n, v), g in crowd.groupby(["n_robots", "variant"], sort=False):
+    g = g.set_index("behaviour")
+    cells[n, v] = g
+    row = (
+      f"| {n} | {names[v]} | {g.object_impulse_x_ns['push_to_goal']:+.1f} | "
+      f"{g.object_impulse_x_ns['circle_object']:+.1f} | "
+      f"{g.relayed_impulse_x_ns['approach_object']:+.1f} | "
+      f"{100 * g.time_share['push_to_goal']:.1f} % | {g.object_x_end_m.iloc[0]:.2f} |"
+    )
+    assert row in text, row
+  d100, d20, a100 = (
+    cells[100, "defaults"],
+    cells[20, "defaults"],
+    cells[100, "chen_approach_avoid=true"],
+  )
+  assert (
+    f"With 100 robots, {100 * d100.time_share['approach_object']:.0f} % of the robot time" in flat
+  )
+  assert f"into it ({d100.relayed_impulse_x_ns['approach_object']:.1f} N s)" in flat
+  assert f"pushes it back ({d100.object_impulse_x_ns['circle_object']:.1f} N s) ten times" in flat
+  ratio = -d100.object_impulse_x_ns["circle_object"] / d100.object_impulse_x_ns["push_to_goal"]
+  assert 9.5 <= ratio < 10.5  # "ten times harder"
+  assert f"push it forward ({d100.object_impulse_x_ns['push_to_goal']:+.1f} N s)" in flat
+  assert (
+    f"({d20.relayed_impulse_x_ns['approach_object']:.1f} and "
+    f"{d20.object_impulse_x_ns['circle_object']:.1f} N s against "
+    f"{d20.object_impulse_x_ns['push_to_goal']:+.1f} N s)" in flat
+  )
+  assert f"the shove falls to {a100.relayed_impulse_x_ns['approach_object']:.1f} N s" in flat
+  assert d100.object_x_end_m.iloc[0] <= -1.79 < a100.object_x_end_m.iloc[0]
+  old = pd.read_parquet(ROOT / "analysis" / "results" / "robots" / "data" / "trials.parquet")
+  old = old[old.controller == "chen2015"]
+  at_wall = lambda a: int((a.final_x_m <= -1.79).sum())  # noqa: E731
+  for n in sorted(trials.n_robots.unique()):
+    a, b = old[old.n_robots == n], trials[trials.n_robots == n]
+    row = f"| {n} | {_count_cell(a)} | {_count_cell(b)} | {at_wall(a)} / {at_wall(b)} |"
+    assert row in text, row
+  ok = trials[trials.status == "success"]
+  assert len(ok) == len(trials) == 100 and at_wall(trials) == 0  # "all 100 trials", "no object"
+  t = ok.groupby("n_robots").time_s.mean()
+  assert t.idxmin() == 50 and t.idxmax() == 10
+  assert f"minimum at 50 ({t[50]:.1f} s) and rises again to 100 ({t[100]:.1f} s)" in flat
+  seed = pd.read_parquet(ROOT / "analysis" / "results" / "robots" / "data" / "trials.parquet")
+  seed = seed[(seed.controller == "seed") & (seed.status == "success")]
+  assert seed.groupby("n_robots").time_s.mean().idxmin() == 50
+  main = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+  assert (
+    f"at 100 robots, {d100.relayed_impulse_x_ns['approach_object']:.0f} N s in the first 60 s "
+    f"against {d100.object_impulse_x_ns['push_to_goal']:+.0f} N s from the pushers" in main
+  )
+  assert f"succeeds in {len(ok)} of {len(trials)} trials from 10 to 100 robots" in main
+  assert f"with its fastest count at {t.idxmin()}" in main
