@@ -1,6 +1,8 @@
 """The committed Table I results agree with the trials they came from: analysis/results/table1/
 (6,000 trials, both controllers), analysis/results/table1_seed/ (the body-gap seed's 3,000) and
-analysis/results/table1_chen_sensors/ (chen2015 on its sensors, 3,000).
+analysis/results/table1_chen_sensors/ (chen2015 on its sensors, 3,000) and
+analysis/results/table1_chen_avoid/ (chen2015 avoiding robots on its way, 3,000), and the
+studies beside them.
 
 `comparison.csv` is recomputed here from `data/trials.parquet` and the real-robot reference with
 plain pandas, independently of `analysis.stats`, so a stale or hand-edited table fails.
@@ -20,6 +22,7 @@ FOLDERS = {  # results folder -> the (controller, shape) cells its trials hold
   "table1": 6,
   "table1_seed": 3,
   "table1_chen_sensors": 3,
+  "table1_chen_avoid": 3,
 }
 REAL = ROOT / "analysis" / "reference" / "chen2015_table1_real.csv"
 METRICS = {  # comparison metric -> (trials column, real mean column, real sd column)
@@ -768,3 +771,88 @@ def test_crowd_study_readme_recomputes_from_crowd_csv_and_the_trials():
   )
   assert f"succeeds in {len(ok)} of {len(trials)} trials from 10 to 100 robots" in main
   assert f"with its fastest count at {t.idxmin()}" in main
+
+
+AVOID = ROOT / "analysis" / "results" / "table1_chen_avoid"
+TABLE1_SHAPES = ("circle", "scalene_triangle", "rectangle")
+
+
+def test_chen_avoid_readme_recomputes_from_its_trials_and_comparisons():
+  """analysis/results/table1_chen_avoid/README.md: the switch from its sweep file, the wall time
+  from the provenance, each row of its table from the trials, and the Welch and Fisher results
+  and the changes against the defaults from the two comparison.csv files (which the tests above
+  recompute from the trials)."""
+  import json
+  import tomllib
+
+  trials = pd.read_parquet(AVOID / "data" / "trials.parquet")
+  spec = tomllib.loads((ROOT / "sweeps" / "table1_chen_avoid.toml").read_text())["base"]
+  assert spec == {"n_robots": 20, "controller": "chen2015", "chen_approach_avoid": True}
+  assert trials.chen_approach_avoid.all() and not trials.chen_sensed_object.any()
+  text = (AVOID / "README.md").read_text(encoding="utf-8")
+  flat = " ".join(text.split())
+  wall = json.loads((AVOID / "data" / "provenance.json").read_text())["wall_s"]
+  assert f"in one run of {wall:,.0f} s" in flat
+  ok = trials[trials.status == "success"]
+  by = ok.groupby("object_shape")
+  names = {"circle": "circle", "scalene_triangle": "scalene triangle", "rectangle": "rectangle"}
+  for s in TABLE1_SHAPES:
+    n_ok = int(trials[trials.object_shape == s].success.sum())
+    row = (
+      f"| {names[s]} | {n_ok:,} / 1,000 | {by.time_s.mean()[s]:.1f} ± {by.time_s.std()[s]:.1f} | "
+      f"{by.path_efficiency.mean()[s]:.3f} ± {by.path_efficiency.std()[s]:.3f} | "
+      f"{by.angular_error_deg.mean()[s]:.1f} ± {by.angular_error_deg.std()[s]:.1f} |"
+    )
+    assert row in text, row
+  new = pd.read_csv(AVOID / "comparison.csv").set_index(["shape", "metric"])
+  old = pd.read_csv(RESULTS / "comparison.csv")
+  old = old[old.controller == "chen2015"].set_index(["shape", "metric"])
+  metric = [k for k in new.index if k[1] != "success_rate"]
+  passing = [k for k in metric if new.loc[k, "passes_05"]]
+  assert passing == [("scalene_triangle", "path_efficiency"), ("rectangle", "path_efficiency")]
+  assert [k for k in metric if old.loc[k, "passes_05"]] == passing  # "the same two cells"
+  p = {s: new.loc[(s, "path_efficiency"), "welch_p"] for s in ("scalene_triangle", "rectangle")}
+  said = (
+    f"2 of the 9 metric cells pass, the triangle's path efficiency (p = "
+    f"{p['scalene_triangle']:.2f}) and the rectangle's (p = {p['rectangle']:.2f})"
+  )
+  assert said in flat
+  rate = {s: 100 * new.loc[(s, "success_rate"), "sim_mean"] for s in TABLE1_SHAPES}
+  assert " / ".join(f"{rate[s]:.1f}" for s in TABLE1_SHAPES) + " %;" in flat
+  fisher = {s: new.loc[(s, "success_rate")] for s in TABLE1_SHAPES}
+  assert fisher["circle"].passes_05 and not fisher["scalene_triangle"].passes_05
+  assert not fisher["rectangle"].passes_05
+  assert f"the triangle (p = {fisher['scalene_triangle'].welch_p:.3f})" in flat
+  assert f"the rectangle (p = {fisher['rectangle'].welch_p:.3f})" in flat
+
+  def change(shape, metric, scale=1.0, unit=""):
+    a, b = (scale * t.loc[(shape, metric), "sim_mean"] for t in (old, new))
+    return f"from {a:.1f}{unit} to {b:.1f}{unit}"
+
+  assert f"Its success rises {change('circle', 'success_rate', 100, ' %')}" in flat
+  assert f"its path efficiency {change('circle', 'path_efficiency', 100, ' %')}" in flat
+  assert f"its angular error falls {change('circle', 'angular_error_deg', 1, '°')}" in flat
+  assert f"Its time falls {change('circle', 'time_s', 1, ' s')}" in flat
+  tri, rect = (
+    " to ".join(f"{t.loc[(s, 'time_s'), 'sim_mean']:.1f}" for t in (old, new))
+    for s in ("scalene_triangle", "rectangle")
+  )
+  assert f"little in time ({tri} s, {rect} s)" in flat
+  assert (
+    f"the rectangle's angular error falls {change('rectangle', 'angular_error_deg', 1, '°')}"
+    in flat
+  )
+  for s in TABLE1_SHAPES:  # "every time is still short"
+    assert new.loc[(s, "time_s"), "sim_mean"] < new.loc[(s, "time_s"), "real_mean"]
+  main = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+  i = main.index("**`chen2015` avoiding robots on its way to the object**")
+  para = main[i : main.index("gives each cell", i)]
+  assert f"{wall:,.0f} s" in para
+  was = 100 * old.loc[("circle", "success_rate"), "sim_mean"]
+  assert f"success {rate['circle']:.1f} % ({was:.1f} % at the defaults)" in para
+  for m, scale, unit in (("path_efficiency", 100, " %"), ("angular_error_deg", 1, "°")):
+    a, b = (scale * t.loc[("circle", m), "sim_mean"] for t in (old, new))
+    assert f"{b:.1f}{unit} ({a:.1f}{unit})" in para, m
+  assert "The same 2 of the 9 cells pass Welch's t-test" in para
+  times = " / ".join(f"{new.loc[(s, 'time_s'), 'sim_mean']:.1f}" for s in TABLE1_SHAPES)
+  assert f"({times} s)" in para
