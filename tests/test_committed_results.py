@@ -856,3 +856,52 @@ def test_chen_avoid_readme_recomputes_from_its_trials_and_comparisons():
   assert "The same 2 of the 9 cells pass Welch's t-test" in para
   times = " / ".join(f"{new.loc[(s, 'time_s'), 'sim_mean']:.1f}" for s in TABLE1_SHAPES)
   assert f"({times} s)" in para
+
+
+SCALE = ROOT / "analysis" / "results" / "scalability"
+
+
+@pytest.mark.skipif(not (SCALE / "data" / "trials.parquet").is_file(), reason="no scalability")
+def test_scalability_readme_recomputes_from_its_trials():
+  """analysis/results/scalability/: the trials per point and the points run (every count but
+  200), each row of its table (successes, mean time, and the robots that must push at once),
+  and the optima its reading quotes from `scalability_optimum.csv` (written by `figures`)."""
+  import math
+
+  from mjx_swarm import config
+
+  trials, text, flat = _study_folder(SCALE, 24)
+  assert sorted(trials.n_robots.unique()) == [10, 25, 50, 100]
+  s = config.Scenario()
+  for c in ("seed", "chen2015"):
+    for size, a in trials[trials.controller == c].groupby("object_size_m"):
+      mass = a.object_mass_kg.iloc[0]
+      need = math.ceil(s.object_friction * mass * 9.81 / s.robot_push_force_n)
+      cells = []
+      for _, b in a.groupby("n_robots"):
+        ok = b[b.status == "success"]
+        cells.append(f"{len(ok)} / {len(b)}" + (f" ({ok.time_s.mean():.0f} s)" if len(ok) else ""))
+      row = f"| {c} | {size:g}, {mass:.3g} | {need} | " + " | ".join(cells) + " |"
+      assert row in text, row
+  opt = pd.read_csv(SCALE / "scalability_optimum.csv").set_index(["controller", "object_size_m"])
+  seed, chen = opt.loc[("seed", 0.4)], opt.loc[("chen2015", 0.4)]
+  assert seed.n_robots == 100 and seed.at_edge and chen.n_robots == 50 and not chen.at_edge
+  assert (
+    f"`seed` is fastest at 100 robots ({seed.time_s_mean:.0f} s, 95 % CI "
+    f"{seed.time_s_ci_low:.0f}–{seed.time_s_ci_high:.0f} s over {seed.time_s_n} successes)" in flat
+  )
+  assert (
+    f"`chen2015` is fastest at 50 ({chen.time_s_mean:.0f} s, "
+    f"{chen.time_s_ci_low:.0f}–{chen.time_s_ci_high:.0f} s)" in flat
+  )
+  won = trials[trials.status == "success"].groupby(["controller", "object_size_m"]).size()
+  assert f"`chen2015` in {won['chen2015', 0.8]} of its 20 trials" in flat
+  assert ("seed", 1.6) not in won.index and ("chen2015", 1.6) not in won.index
+  main = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+  per = int(trials.groupby("point_id").size().iloc[0])
+  said = f"without its 200-robot points ({len(trials)} trials)"
+  assert f"{per} of its 1,000 trials per point so far, {said}" in main
+  assert (
+    "goes fastest with 100 robots for `seed`, the largest count run, and with 50 for `chen2015`"
+    in main
+  )  # noqa: E501
