@@ -5,8 +5,9 @@ robot touching it, and the impulse on those robots by the robots pressing on the
 chen_approach_avoid=true --out DIR` runs arenas of the Table I circle scenario (any variable can
 be set per variant) on MuJoCo's C engine and, at every control step, reads each contact of the
 object with a robot (`mj_contactForce`) and attributes its force to the behaviour that robot is
-in. A contact between two robots, one of them touching the object, is attributed the same way:
-that is how a robot that never touches the object still drives it, through the one in front.
+in. A contact between a robot touching the object and one that is not goes to the behaviour of
+the second: that is how a robot that never touches the object still drives it, through the one
+in front.
 Forces are sampled at the end of each control period and multiplied by it, so an impulse is an
 estimate at the control rate. Writes `crowd.csv` (one row per variant and behaviour, means per
 arena) and prints it as a table.
@@ -23,9 +24,9 @@ import numpy as np
 import pandas as pd
 
 from mjx_swarm import config, rollout
-from mjx_swarm.columns import BEHAVIOURS  # noqa: F401 (re-exported for callers)
+from mjx_swarm.columns import BEHAVIOURS
 
-X_TOWARDS_GOAL = 0  # the goal lies along +x from the object's start (config.Scenario.goal)
+X_TOWARDS_GOAL = 0  # the goal lies along +x from the object's start (Scenario.goal_pos)
 
 
 def contact_forces_on(
