@@ -109,6 +109,8 @@ def variant_values(text: str) -> dict:
     name, sep, value = item.partition("=")
     if not sep or not hasattr(base, name):
       raise SystemExit(f"--variant: {item!r} is not NAME=VALUE with NAME a scenario variable")
+    if name in ("n_robots", "controller"):
+      raise SystemExit(f"--variant: {name} is set by --{name.replace('n_', '')}, not a variant")
     old = getattr(base, name)
     out[name] = value == "true" if isinstance(old, bool) else type(old)(value)
   return out

@@ -94,9 +94,13 @@ def test_table_has_a_row_per_count_variant_and_behaviour():
 
 def test_a_variant_that_is_not_a_scenario_variable_is_refused():
   assert crowd.variant_values("") == {}
-  assert crowd.variant_values("chen_approach_avoid=true n_robots=5") == {
+  assert crowd.variant_values("chen_approach_avoid=true circle_band_m=0.05") == {
     "chen_approach_avoid": True,
-    "n_robots": 5,
+    "circle_band_m": 0.05,
   }
+  with pytest.raises(SystemExit, match="n_robots is set by --robots"):
+    crowd.variant_values("n_robots=5")
+  with pytest.raises(SystemExit, match="controller is set by --controller"):
+    crowd.variant_values("controller=seed")
   with pytest.raises(SystemExit, match="'speed=2' is not NAME=VALUE"):
     crowd.variant_values("speed=2")
