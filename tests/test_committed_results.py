@@ -650,16 +650,18 @@ def test_polygons_readme_and_tables_recompute_from_their_trials():
   won = trials.assign(won=trials.status == "success")
   per_v = won.groupby(["controller", "object_polygon_n_vertices"]).won.sum()
   per_a = won.groupby(["controller", "object_polygon_aspect"]).won.sum()
-  assert (
-    f"No vertex count falls below {per_v.min()} of 100 and no aspect below {per_a.min()}" in flat
-  )
+  n = int(trials.groupby("point_id").size().iloc[0])
+  said = f"No vertex count falls below {per_v.min()} of {20 * n} and no aspect below {per_a.min()}"
+  assert f"{said} of {35 * n}" in flat
   lost = trials[trials.status != "success"]
   assert (lost.status == "timeout").all()
-  assert sorted(map(tuple, lost[["controller", *POLYGON_KEYS]].drop_duplicates().to_numpy())) == [
-    ("chen2015", 3, 1.0, 4),
-    ("seed", 6, 1.0, 2),
+  names = {3: "triangle", 4: "quadrilateral", 5: "pentagon", 6: "hexagon", 8: "octagon"}
+  names |= {10: "decagon", 12: "dodecagon"}
+  parts = [
+    f"{k} `{c}` trial{'s' * (k > 1)} of a {names[v]} (aspect {a:g}, polygon seed {s})"
+    for (c, v, a, s), k in lost.groupby(["controller", *POLYGON_KEYS]).size().items()
   ]
-  assert lost.controller.value_counts().to_dict() == {"seed": 2, "chen2015": 1}
+  assert f"The {len(lost)} timeouts: " + ", ".join(parts) + "." in flat
   polys = trials.drop_duplicates(POLYGON_KEYS)
   grams = 1000 * polys.object_mass_kg
   assert f"weighs {grams.min():.0f} to {grams.max():.0f} g" in flat
