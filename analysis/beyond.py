@@ -377,7 +377,7 @@ def _line_label(named: dict, varying: Sequence[str]) -> str:
     if isinstance(v, str) or k == "controller":
       parts.append(str(v).replace("_", " "))
     elif isinstance(v, (bool, np.bool_)):
-      parts.append(f"{k.replace('_', ' ')} {'on' if v else 'off'}")
+      parts.append(figures.switch_label(k, v))
     else:
       parts.append(SHORT.get(k, f"{label(k)} = {{:g}}").format(v))
   return ", ".join(parts) or "all trials"

@@ -292,6 +292,11 @@ def shape_bars(table: pd.DataFrame, trials: pd.DataFrame, out: Path, vector: str
   return _save(fig, out, "shape_bars", vector)
 
 
+def switch_label(name: str, on) -> str:
+  """A line's label for a switch the trials turn on and off (`stats.sweep_flags`)."""
+  return f"{name.replace('_', ' ')} {'on' if on else 'off'}"
+
+
 @_styled
 def sweep_curves(
   trials: pd.DataFrame,
@@ -333,7 +338,7 @@ def sweep_curves(
     label = ", ".join(
       str(named[k]).replace("_", " ")
       if k in stats.CONDITION_KEYS
-      else f"{k.replace('_', ' ')} {'on' if named[k] else 'off'}"
+      else switch_label(k, named[k])
       if k in flags
       else f"{axis_label(k)} = {named[k]:g}"
       for k in varying

@@ -91,7 +91,7 @@ def impulses(s: config.Scenario, n_arenas: int, seconds: float, seed: int = 0) -
         for other, f in contact_forces_on(m, d, r):
           if other in robot and other not in front:
             relayed[b[robot[other]]] += f[X_TOWARDS_GOAL] * dt
-  x = np.array(st.qpos[:, 3 * n])
+  x = np.array(st.qpos[:, 3 * n])  # the object's x (qpos layout: engines.step.split_qpos)
   return dict(
     share=share / max(share.sum(), 1),
     touching_s=touching / n_arenas,
