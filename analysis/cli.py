@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from analysis import stats
+from analysis import io, stats
 from mjx_swarm import store
 
 PROG = "mjx-swarm figures"
@@ -58,6 +58,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     help="write into --out although it holds another kind of result",
   )
   parser.add_argument(
+    "--where",
+    action="append",
+    default=[],
+    metavar="NAME=VALUE",
+    help="report only the trials whose scenario parameter NAME equals VALUE (repeat to AND "
+    "several): one condition of a study that runs several per shape, e.g. "
+    "--where robot_max_speed_m_s=0.0645",
+  )
+  parser.add_argument(
     "--vector",
     choices=("pdf", "svg"),
     default="pdf",
@@ -83,11 +92,25 @@ def run(args: argparse.Namespace) -> int:
   if missing:  # before the output folder is created
     print(f"{PROG}: error: no such results: {', '.join(missing)}", file=sys.stderr)
     return 2
+  where = getattr(args, "where", ())
   try:
     store.check_writable(out)
+    # Load and select before the output folder is claimed: bad results or a --where that
+    # matches nothing leave no folder behind.
+    trials, provenance = io.load_results(args.results)
+    if where:
+      trials = io.select(trials, where)
     with store.open_folder(out, "figures", force=getattr(args, "force", False)):
-      written = report.build_report(
-        args.results, out, args.n_boot, args.seed, args.vector, getattr(args, "notes", None)
+      written = report.write_report(
+        trials,
+        provenance,
+        out,
+        io.load_trajectories(args.results),
+        args.n_boot,
+        args.seed,
+        args.vector,
+        getattr(args, "notes", None),
+        where,
       )
   except (FileNotFoundError, ValueError) as error:  # store.OutputError is a ValueError
     print(f"{PROG}: error: {error}", file=sys.stderr)

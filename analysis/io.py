@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable
+import math
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import pandas as pd
@@ -157,3 +158,66 @@ def point_parameters(trials: pd.DataFrame) -> pd.DataFrame:
   groups = trials.groupby(POINT_KEYS, sort=True, dropna=False)
   constant = [c for c in parameter_columns(trials) if groups[c].nunique(dropna=False).max() <= 1]
   return groups[constant].first().reset_index()
+
+
+def _condition_value(trials: pd.DataFrame, name: str, text: str):
+  """`text` read as a value of the parameter column `name` (bool, number or string)."""
+  column = trials[name]
+  if pd.api.types.is_bool_dtype(column):
+    words = {"true": True, "1": True, "false": False, "0": False}
+    if text.lower() not in words:
+      raise ValueError(f"--where {name}={text}: {name} is true or false")
+    return words[text.lower()]
+  if pd.api.types.is_numeric_dtype(column):
+    try:
+      value = float(text)
+    except ValueError:
+      raise ValueError(f"--where {name}={text}: {name} is a number") from None
+    if not math.isfinite(value):
+      raise ValueError(f"--where {name}={text}: {name} is a finite number")
+    return value
+  return text
+
+
+def select(trials: pd.DataFrame, where: Sequence[str]) -> pd.DataFrame:
+  """The trials whose scenario parameters equal every `NAME=VALUE` of `where`.
+
+  A study that runs several conditions per (controller, shape) cell (a top speed at two
+  levels, say) reports one condition at a time this way: the per-shape and Table I tables pool
+  every point of a cell. A number matches to a relative 1e-9, so `0.0645` and `6.45e-2` select
+  the same trials.
+
+  Args:
+      trials: trials table (`load_results`).
+      where: conditions "NAME=VALUE"; NAME is a parameter column (`parameter_columns`).
+
+  Returns:
+      The matching rows (index kept).
+
+  Raises:
+      ValueError: naming the condition, when it is malformed, names no parameter column, or
+        matches no trial (with the values the column holds).
+  """
+  names = parameter_columns(trials)
+  keep = pd.Series(True, index=trials.index)
+  for condition in where:
+    name, sep, text = condition.partition("=")
+    name, text = name.strip(), text.strip()
+    if not sep or not name or not text:
+      raise ValueError(f"--where {condition!r}: expected NAME=VALUE, e.g. n_robots=20")
+    if name not in names:
+      raise ValueError(
+        f"--where {condition}: {name!r} is not a scenario parameter of these trials; "
+        f"one of: {', '.join(sorted(names))}"
+      )
+    value = _condition_value(trials, name, text)
+    column = trials[name]
+    if isinstance(value, float) and not isinstance(value, bool):
+      match = (column - value).abs() <= 1e-9 * max(abs(value), 1e-300)
+    else:
+      match = column == value
+    if not (keep & match).any():
+      present = ", ".join(str(v) for v in sorted(column[keep].dropna().unique().tolist()))
+      raise ValueError(f"--where {condition}: no trial has it; {name} takes {present}")
+    keep &= match
+  return trials[keep]

@@ -312,6 +312,7 @@ def write_report(
   seed: int = stats.SEED,
   vector: str = "pdf",
   notes: str | Path | None = None,
+  where: Sequence[str] = (),
 ) -> list[Path]:
   """Write the CSV tables, the figures and report.md into `out`.
 
@@ -324,6 +325,7 @@ def write_report(
       seed: bootstrap seed.
       vector: vector figure format, "pdf" or "svg".
       notes: a markdown file with the written analysis, included as the "Analysis" section.
+      where: the conditions `trials` was selected by (`io.select`), named in report.md.
 
   Returns:
       Paths of all written files, report.md last.
@@ -373,6 +375,8 @@ def write_report(
     "(diverged trials are excluded from every statistic and figure).",
     "",
   ]
+  if where:
+    md += [f"Only the trials with {', '.join(f'`{c}`' for c in where)} (`--where`).", ""]
   if rerun is not None:
     rerun_counts = rerun["status"].value_counts()
     md += [
@@ -542,6 +546,7 @@ def build_report(
   seed: int = stats.SEED,
   vector: str = "pdf",
   notes: str | Path | None = None,
+  where: Sequence[str] = (),
 ) -> list[Path]:
   """Load results folders/files and write the report (see `write_report`).
 
@@ -551,11 +556,15 @@ def build_report(
       n_boot: bootstrap resamples.
       seed: bootstrap seed.
       vector: "pdf" or "svg".
+      notes: markdown file for the "Analysis" section.
+      where: "NAME=VALUE" conditions: report only the trials that meet them (`io.select`).
 
   Returns:
       Paths of all written files.
   """
   trials, provenance = io.load_results(results)
+  if where:
+    trials = io.select(trials, where)
   return write_report(
-    trials, provenance, out, io.load_trajectories(results), n_boot, seed, vector, notes
+    trials, provenance, out, io.load_trajectories(results), n_boot, seed, vector, notes, where
   )

@@ -491,6 +491,46 @@ def test_missing_column_and_missing_files_give_clear_errors(trials, tmp_path, ca
   assert "holds no trials.parquet" in capsys.readouterr().err
 
 
+def test_where_reports_one_condition_of_several_per_shape(trials, tmp_path, capsys):
+  """Two top speeds per (controller, shape): without --where the Table I comparison pools
+  them; with it, the comparison is that of the selected speed's trials alone, and a condition
+  that is malformed, names no parameter or matches nothing fails by name before any folder is
+  made."""
+  fast = trials.assign(robot_max_speed_m_s=0.129)
+  slow = trials.assign(
+    robot_max_speed_m_s=0.0645,
+    point_id=trials.point_id + 100,
+    time_s=np.where(trials.success, 2 * trials.time_s, trials.time_s),
+  )
+  folder = write_results(tmp_path / "two", pd.concat([fast, slow], ignore_index=True))
+  out = tmp_path / "slow"
+  argv = [str(folder), "--out", str(out), "--n-boot", "50", "--where"]
+  assert cli.main([*argv, "robot_max_speed_m_s=6.45e-2"]) == 0
+  got = pd.read_csv(out / "comparison.csv").set_index(["controller", "shape", "metric"])
+  alone = stats.comparison_table(slow.assign(source="x"), 50, stats.SEED)
+  alone = alone.set_index(["controller", "shape", "metric"])
+  for key in alone.index:
+    assert got.loc[key, "sim_n"] == alone.loc[key, "sim_n"]
+    assert np.isclose(got.loc[key, "sim_mean"], alone.loc[key, "sim_mean"], equal_nan=True)
+  ok = successes(slow)
+  circle = ok[(ok.controller == "seed") & (ok.object_shape == "circle")].time_s.mean()
+  assert np.isclose(got.loc[("seed", "circle", "time_s"), "sim_mean"], circle)
+  assert "`robot_max_speed_m_s=6.45e-2`" in (out / "report.md").read_text()
+  pooled = io.select(io.load_results([folder])[0], ["push_gain=0.5"])
+  assert len(pooled) == 2 * len(trials)  # a condition every trial meets keeps them all
+  bad = {
+    "robot_max_speed_m_s": "expected NAME=VALUE",
+    "top_speed=1": "'top_speed' is not a scenario parameter",
+    "robot_max_speed_m_s=fast": "robot_max_speed_m_s is a number",
+    "robot_max_speed_m_s=0.07": "no trial has it; robot_max_speed_m_s takes 0.0645, 0.129",
+  }
+  for i, (condition, message) in enumerate(bad.items()):
+    nowhere = tmp_path / f"none{i}"
+    assert cli.main([str(folder), "--out", str(nowhere), "--where", condition]) == 2
+    assert message in capsys.readouterr().err
+    assert not nowhere.exists()
+
+
 def test_sweep_axes_follow_independent_parameters(trials):
   grid = pd.concat(
     [
