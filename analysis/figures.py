@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import math
+import types
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Rectangle
 
 from analysis import io, stats
-from mjx_swarm import store
+from mjx_swarm import reference, store
 
 matplotlib.use("Agg")
 
@@ -134,7 +135,9 @@ def _finish(fig: Figure, trials: pd.DataFrame, what: str, handles=None, labels=N
   fig.suptitle(f"{what}; {len(trials)} trials, {diverged} diverged (excluded)")
   if handles is None:
     handles, labels = fig.axes[0].get_legend_handles_labels()
-  fig.legend(handles, labels, loc="outside lower center", ncols=min(4, len(handles)), frameon=False)
+  longest = max((len(str(label)) for label in labels), default=1)
+  ncols = max(1, min(4, len(handles), 140 // (longest + 8)))  # long labels: fewer columns
+  fig.legend(handles, labels, loc="outside lower center", ncols=ncols, frameon=False)
 
 
 def _series(label: str, mean, err, colour: str) -> dict:
@@ -297,6 +300,50 @@ def switch_label(name: str, on) -> str:
   return f"{name.replace('_', ' ')} {'on' if on else 'off'}"
 
 
+# Parameters that pick a Table I experiment: `mjx_swarm.reference.table1_row`'s, and the mass.
+TABLE1_MATCH = ("n_robots", "object_shape", "object_size_m", "object_mass_kg", "object_aspect")
+
+
+# Sweep axes that change the task itself (its arena, goal, object or crowd): no Table I band.
+TABLE1_GEOMETRY = ("n_robots", "object_", "arena_", "goal_", "init_", "obstacles")
+
+
+def table1_shape_of(trials: pd.DataFrame) -> str | None:
+  """The Table I object every one of `trials` moves (20 robots, one of its three objects at its
+  size, `mjx_swarm.reference.table1_row`, and its mass within 1 %), or None if any trial runs
+  another scenario."""
+  if any(c not in trials for c in TABLE1_MATCH[:4]):
+    return None
+  shapes = set()
+  for row in trials[[c for c in TABLE1_MATCH if c in trials]].drop_duplicates().itertuples():
+    scenario = types.SimpleNamespace(
+      n_robots=int(row.n_robots),
+      object_shape=row.object_shape,
+      object_size_m=float(row.object_size_m),
+      object_aspect=float(getattr(row, "object_aspect", math.nan)),
+    )
+    match = reference.table1_row(scenario)
+    mass = float(match["mass_g"]) / 1000.0 if match else math.nan
+    if match is None or not abs(row.object_mass_kg - mass) <= reference.SIZE_TOLERANCE * mass:
+      return None
+    shapes.add(match["shape"])
+  return shapes.pop() if len(shapes) == 1 else None
+
+
+def _real_band(ax, metric: str, shape: str, colour: str) -> bool:
+  """The real e-pucks' Table I mean (dashed) and ± 1 sd (shaded) across `ax`, for `shape`."""
+  real = stats.reference_stats(stats.REAL_TABLE1)
+  row = real[(real["shape"] == shape) & (real["metric"] == metric)]
+  if row.empty:
+    return False
+  scale = DISPLAY[metric][2]
+  mean, sd = float(row["mean"].iloc[0]) * scale, float(row["sd"].iloc[0]) * scale
+  ax.axhline(mean, color=colour, linestyle="--", linewidth=1.0)
+  if metric != "success_rate":  # a rate's binomial sd over 15 trials is no spread of trials
+    ax.axhspan(mean - sd, mean + sd, color=colour, alpha=0.12, linewidth=0)
+  return True
+
+
 @_styled
 def sweep_curves(
   trials: pd.DataFrame,
@@ -311,7 +358,11 @@ def sweep_curves(
 
   One line per controller and shape, and per value of the other sweep axes and of each switch
   the trials turn on and off (`stats.sweep_flags`); lines are dodged
-  sideways by 1% of the x range each so that their error bars stay apart.
+  sideways by 1% of the x range each so that their error bars stay apart. Where every trial of
+  a line runs a Table I experiment (`table1_shape_of`: the axis changes the robots, not the
+  object or their number), the real e-pucks' mean ± 1 sd is drawn across the panels, once per
+  object, in the colour of its first line (not where the axis is the task's geometry,
+  `TABLE1_GEOMETRY`).
 
   Args:
       trials: trials table.
@@ -333,8 +384,16 @@ def sweep_curves(
   span = np.ptp(curves[axis].to_numpy(dtype=float)) or 1.0
   fig, panels = _figure(2, 2, 5.0, sharex=True)
   drawn: list[dict] = []
+  by_line = dict(iter(trials.groupby(keys, sort=False, dropna=False)))
+  banded: dict[str, str] = {}  # Table I shape -> the colour of its band (its first line's)
   for i, (key, line) in enumerate(lines):
     named = dict(zip(keys, key, strict=True))
+    geometry = axis.startswith(TABLE1_GEOMETRY)  # the axis moves the task off Table I's
+    shape = None if geometry else table1_shape_of(by_line[key])
+    if shape is not None and shape not in banded:
+      banded[shape] = f"C{i % 10}"
+      for ax, metric in zip(panels, stats.TABLE1_METRICS, strict=True):
+        _real_band(ax, metric, shape, banded[shape])
     label = ", ".join(
       str(named[k]).replace("_", " ")
       if k in stats.CONDITION_KEYS
@@ -352,10 +411,16 @@ def sweep_curves(
     ax.set_ylabel(metric_label(metric))
   for ax in panels[2:]:
     ax.set_xlabel(axis_label(axis))
+  handles, labels = panels[0].get_legend_handles_labels()
+  for shape, colour in banded.items():
+    handles.append(Line2D([], [], color=colour, linestyle="--"))
+    labels.append(f"{shape.replace('_', ' ')}: real e-pucks (Table I), mean ± sd")
   _finish(
     fig,
     trials,
     "mean and 95% CI over successful trials (success rate: Wilson)" + _no_interval_note(drawn),
+    handles,
+    labels,
   )
   return _save(fig, out, f"sweep_{axis}", vector)
 

@@ -111,3 +111,54 @@ def test_a_switch_the_sweep_turns_on_and_off_gets_a_line_per_setting(monkeypatch
     "chen approach avoid on",
     "chen approach avoid off",
   }
+
+
+TABLE1_OBJECTS = {  # sweeps/table1.toml: swept size (m), aspect, mass (kg)
+  "circle": (0.40, 1.0, 0.222),
+  "scalene_triangle": (0.8544003745317531, 1.0, 0.432),
+  "rectangle": (0.600374882885685, 0.23076923076923078, 0.160),
+}
+
+
+def _sweep_figure(monkeypatch, tmp_path, trials, axis):
+  captured = {}
+  monkeypatch.setattr(figures, "_save", lambda fig, *a: captured.setdefault("fig", fig) and [])
+  figures.sweep_curves(trials, axis, stats.sweep_axes(trials), tmp_path, "svg", n_boot=50)
+  fig = captured["fig"]
+  time_panel = fig.axes[0]
+  means = sorted(
+    round(float(line.get_ydata()[0]), 6)
+    for line in time_panel.get_lines()
+    if line.get_linestyle() == "--"
+  )
+  spans = len(time_panel.patches)
+  plt.close(fig)
+  return means, spans
+
+
+def test_sweep_of_a_robot_parameter_on_table1_objects_draws_the_real_results(monkeypatch, tmp_path):
+  """A speed sweep of the three Table I objects (20 robots, their sizes and masses) gets the real
+  e-pucks' mean (dashed) and ± 1 sd band per object on the time panel; the square, no Table I
+  object, gets none; a circle 5 % too heavy is another experiment and gets none; and a sweep of
+  the arena (the task itself, not the robots) gets none."""
+  base = make_trials().assign(source="fixture")
+  base = base[base.controller == "chen2015"]
+  speed = base.assign(
+    robot_max_speed_m_s=np.where(base.object_size_m < 0.35, 0.0645, 0.129), object_size_m=0.4
+  )
+  for shape, (size, aspect, mass) in TABLE1_OBJECTS.items():
+    rows = speed.object_shape == shape
+    speed.loc[rows, ["object_size_m", "object_aspect", "object_mass_kg"]] = size, aspect, mass
+  assert stats.sweep_axes(speed) == ["robot_max_speed_m_s"]
+  means, spans = _sweep_figure(monkeypatch, tmp_path, speed, "robot_max_speed_m_s")
+  assert means == [220.0, 255.1, 295.4] and spans == 3
+  heavy = speed.copy()
+  heavy.loc[heavy.object_shape == "circle", "object_mass_kg"] *= 1.05
+  means, spans = _sweep_figure(monkeypatch, tmp_path, heavy, "robot_max_speed_m_s")
+  assert means == [255.1, 295.4] and spans == 2
+  assert figures.table1_shape_of(speed[speed.object_shape == "square"]) is None
+  arena = speed.assign(
+    robot_max_speed_m_s=0.129, arena_width_m=np.where(base.object_size_m < 0.35, 4.0, 5.0)
+  )
+  assert stats.sweep_axes(arena) == ["arena_width_m"]
+  assert _sweep_figure(monkeypatch, tmp_path, arena, "arena_width_m") == ([], 0)
