@@ -60,8 +60,13 @@ def test_every_trial_exactly_once(folder):
 def test_comparison_csv_recomputes_from_the_trials(folder):
   d, trials = folder
   table = pd.read_csv(d / "comparison.csv")
-  real = pd.read_csv(REAL, comment="#").set_index("shape")
   assert len(table) == FOLDERS[d.name] * 4
+  _check_comparison(table, trials)
+
+
+def _check_comparison(table: pd.DataFrame, trials: pd.DataFrame) -> None:
+  """Every sim_* and real_* cell and within_1sd of a comparison.csv, from its trials."""
+  real = pd.read_csv(REAL, comment="#").set_index("shape")
   for (controller, shape), cell in trials.groupby(["controller", "object_shape"]):
     rows = table[(table["controller"] == controller) & (table["shape"] == shape)]
     rows = rows.set_index("metric")
@@ -157,10 +162,19 @@ def test_comparison_csv_tests_recompute_from_the_trials(folder):
   """welch_p, diff_ci_*, sd_ratio, passes_05 of comparison.csv: Welch's t-test of the
   successful trials against the real mean, sd and successes; Fisher's exact test and Newcombe's
   interval for the success rate."""
-  from scipy import stats as ss
-
   here, trials = folder
   table = pd.read_csv(here / "comparison.csv")
+  _check_comparison_tests(table, trials)
+  metrics = table[table.metric != "success_rate"]
+  passing = metrics[metrics.passes_05]
+  if here.name == "table1":  # the issue's count under Welch: 3 of the 18 metric cells
+    assert len(metrics) == 18 and len(passing) == 3
+
+
+def _check_comparison_tests(table: pd.DataFrame, trials: pd.DataFrame) -> None:
+  """The test columns of a comparison.csv, from its trials."""
+  from scipy import stats as ss
+
   real = pd.read_csv(REAL, comment="#").set_index("shape")
   for (controller, shape), cell in trials.groupby(["controller", "object_shape"]):
     rows = table[(table["controller"] == controller) & (table["shape"] == shape)]
@@ -187,10 +201,6 @@ def test_comparison_csv_tests_recompute_from_the_trials(folder):
       rtol=1e-9,
     )
     assert r.passes_05 == (p >= 0.05)
-  metrics = table[table.metric != "success_rate"]
-  passing = metrics[metrics.passes_05]
-  if here.name == "table1":  # the issue's count under Welch: 3 of the 18 metric cells
-    assert len(metrics) == 18 and len(passing) == 3
 
 
 def test_path_efficiency_recomputes_exactly(folder):
@@ -907,3 +917,95 @@ def test_scalability_readme_recomputes_from_its_trials():
     "goes fastest with 100 robots for `seed`, the largest count run, and with 50 for `chen2015`"
     in main
   )  # noqa: E501
+
+
+SLOW = ROOT / "analysis" / "results" / "table1_chen_slow"
+SLOW_SPEEDS = (0.09675, 0.0645)  # its two arms; 0.129 m/s is table1_chen_avoid's
+SHAPE_NAMES = {"circle": "circle", "scalene_triangle": "scalene triangle", "rectangle": "rectangle"}
+METRIC_NAMES = {
+  "time_s": "time",
+  "path_efficiency": "path efficiency",
+  "angular_error_deg": "angular error",
+}
+
+
+@pytest.mark.parametrize("speed", SLOW_SPEEDS)
+def test_chen_slow_comparison_of_each_speed_recomputes_from_its_trials(speed):
+  """analysis/results/table1_chen_slow/speed_*/comparison.csv: every cell and test of the one
+  speed's trials (`figures --where`), from the trials themselves."""
+  trials = pd.read_parquet(SLOW / "data" / "trials.parquet")
+  arm = trials[trials.robot_max_speed_m_s == speed]
+  assert len(arm) == len(trials) // 2 and arm.object_shape.nunique() == 3
+  table = pd.read_csv(SLOW / f"speed_{speed:g}" / "comparison.csv")
+  assert len(table) == 3 * 4
+  _check_comparison(table, arm)
+  _check_comparison_tests(table, arm)
+
+
+def test_chen_slow_readme_recomputes_from_its_trials_and_comparisons():
+  """analysis/results/table1_chen_slow/README.md: the sweep's speeds and the time constants that
+  hold the stall force, the trials per point and wall time from the provenance, every row of its
+  table from the trials (its own and table1_chen_avoid's at full speed), and the cells within
+  1 sd and passing Welch at each speed from the comparison files the tests above recompute."""
+  import json
+  import tomllib
+
+  spec = tomllib.loads((ROOT / "sweeps" / "table1_chen_slow.toml").read_text())
+  assert spec["base"] == {"n_robots": 20, "controller": "chen2015", "chen_approach_avoid": True}
+  for point in spec["points"]:  # kv x speed = robot_mass_kg / tc x speed: the 0.129 m/s ratio
+    ratio = point["robot_drive_time_constant_s"] / point["robot_max_speed_m_s"]
+    assert ratio == pytest.approx(0.05 / 0.129)
+  assert sorted({p["robot_max_speed_m_s"] for p in spec["points"]}) == sorted(SLOW_SPEEDS)
+  trials = pd.read_parquet(SLOW / "data" / "trials.parquet")
+  assert trials.chen_approach_avoid.all() and not trials.duplicated(["point_id", "trial"]).any()
+  prov = json.loads((SLOW / "data" / "provenance.json").read_text())
+  per = prov["trials_per_point"]
+  assert (trials.groupby("point_id").size() == per).all()
+  text = (SLOW / "README.md").read_text(encoding="utf-8")
+  flat = " ".join(text.split())
+  assert f"{per} trials per point ({len(trials):,} in all)" in text
+  assert f"it ran in {prov['wall_s']:.0f} s" in flat
+  assert sum(s["trials_run"] for s in prov["sessions"]) == len(trials)
+  both = pd.concat([pd.read_parquet(AVOID / "data" / "trials.parquet"), trials])
+  for (speed, shape), cell in both.groupby(["robot_max_speed_m_s", "object_shape"]):
+    ok = cell[cell.status == "success"]
+    row = (
+      f"| {speed:g} | {SHAPE_NAMES[shape]} | {int(cell.success.sum()):,} / {len(cell):,} | "
+      f"{ok.time_s.mean():.1f} ± {ok.time_s.std():.1f} | "
+      f"{ok.path_efficiency.mean():.3f} ± {ok.path_efficiency.std():.3f} | "
+      f"{ok.angular_error_deg.mean():.1f} ± {ok.angular_error_deg.std():.1f} |"
+    )
+    assert row in text, row
+  comp = {0.129: pd.read_csv(AVOID / "comparison.csv")}
+  comp |= {v: pd.read_csv(SLOW / f"speed_{v:g}" / "comparison.csv") for v in SLOW_SPEEDS}
+
+  def cells(speed, column):
+    c = comp[speed][comp[speed].metric != "success_rate"]
+    keys = [(r.shape, r.metric) for r in c.itertuples() if getattr(r, column)]
+    return len(keys), ", ".join(f"{SHAPE_NAMES[s]} {METRIC_NAMES[m]}" for s, m in keys)
+
+  n, which = cells(0.0645, "within_1sd")
+  assert f"{n} of the 9 metric cells at half speed ({which})" in flat
+  assert (
+    f"{cells(0.09675, 'within_1sd')[0]} at 3/4 and {cells(0.129, 'within_1sd')[0]} at full" in flat
+  )
+  for speed, name in ((0.0645, "half speed"), (0.09675, "3/4"), (0.129, "full speed")):
+    n, which = cells(speed, "passes_05")
+    assert f"{n} {'of 9 pass ' if speed == 0.0645 else ''}at {name} ({which})" in flat, speed
+  half = comp[0.0645].set_index(["shape", "metric"])
+  times = " / ".join(f"{half.loc[(s, 'time_s'), 'sim_mean']:.1f}" for s in TABLE1_SHAPES)
+  assert f"{times} s, each within 1 sd of the real mean" in flat
+  assert all(half.loc[(s, "time_s"), "within_1sd"] for s in TABLE1_SHAPES)
+  p = [half.loc[(s, "time_s"), "welch_p"] for s in TABLE1_SHAPES]
+  assert f"(p = {p[0]:.3f} and {p[1]:.3f}:" in flat and f"passes (p = {p[2]:.2f})" in flat
+  assert p[0] < 0.05 and p[1] < 0.05 <= p[2]
+  for s in TABLE1_SHAPES:  # "Time falls as the speed rises, for every shape"
+    t = [comp[v].set_index(["shape", "metric"]).loc[(s, "time_s"), "sim_mean"] for v in comp]
+    assert t[0] < t[1] < t[2], s
+  ae = half.loc[("scalene_triangle", "angular_error_deg"), "sim_mean"]
+  assert f"({ae:.1f}° at half speed against 90.1°)" in flat
+  rect = [
+    100 * comp[v].set_index(["shape", "metric"]).loc[("rectangle", "path_efficiency"), "sim_mean"]
+    for v in (0.129, 0.0645)
+  ]
+  assert f"from {rect[0]:.1f} % at full speed to {rect[1]:.1f} % at half" in flat
