@@ -1,8 +1,9 @@
 """The committed Table I results agree with the trials they came from: analysis/results/table1/
 (6,000 trials, both controllers), analysis/results/table1_seed/ (the body-gap seed's 3,000) and
 analysis/results/table1_chen_sensors/ (chen2015 on its sensors, 3,000) and
-analysis/results/table1_chen_avoid/ (chen2015 avoiding robots on its way, 3,000), and the
-studies beside them.
+analysis/results/table1_chen_avoid/ (chen2015 avoiding robots on its way, 3,000),
+analysis/results/table1_chen_half/ (the same at half the top speed, 3,000), and the studies
+beside them.
 
 `comparison.csv` is recomputed here from `data/trials.parquet` and the real-robot reference with
 plain pandas, independently of `analysis.stats`, so a stale or hand-edited table fails.
@@ -23,6 +24,7 @@ FOLDERS = {  # results folder -> the (controller, shape) cells its trials hold
   "table1_seed": 3,
   "table1_chen_sensors": 3,
   "table1_chen_avoid": 3,
+  "table1_chen_half": 3,
 }
 REAL = ROOT / "analysis" / "reference" / "chen2015_table1_real.csv"
 METRICS = {  # comparison metric -> (trials column, real mean column, real sd column)
@@ -1009,3 +1011,105 @@ def test_chen_slow_readme_recomputes_from_its_trials_and_comparisons():
     for v in (0.129, 0.0645)
   ]
   assert f"from {rect[0]:.1f} % at full speed to {rect[1]:.1f} % at half" in flat
+
+
+HALF = ROOT / "analysis" / "results" / "table1_chen_half"
+
+
+def test_chen_half_readme_recomputes_from_its_trials_and_comparisons():
+  """analysis/results/table1_chen_half/README.md: its settings from the sweep file, the wall
+  time from the provenance, each row of its table from the trials, and every count, cell list,
+  difference and change it quotes from its comparison.csv and those of the full-speed and
+  default runs (which the tests above recompute from their trials)."""
+  import json
+  import tomllib
+
+  spec = tomllib.loads((ROOT / "sweeps" / "table1_chen_half.toml").read_text())["base"]
+  assert spec == {
+    "n_robots": 20,
+    "controller": "chen2015",
+    "chen_approach_avoid": True,
+    "robot_max_speed_m_s": 0.0645,
+    "robot_drive_time_constant_s": 0.025,
+  }
+  trials = pd.read_parquet(HALF / "data" / "trials.parquet")
+  assert (trials.robot_max_speed_m_s == 0.0645).all() and trials.chen_approach_avoid.all()
+  text = (HALF / "README.md").read_text(encoding="utf-8")
+  flat = " ".join(text.split())
+  prov = json.loads((HALF / "data" / "provenance.json").read_text())
+  assert f"in one run of {prov['wall_s']:,.0f} s" in flat
+  assert f"code of commit {prov['git_commit'][:7]}" in flat
+  ok = trials[trials.status == "success"]
+  by = ok.groupby("object_shape")
+  for s in TABLE1_SHAPES:
+    n_ok = int(trials[trials.object_shape == s].success.sum())
+    row = (
+      f"| {SHAPE_NAMES[s]} | {n_ok:,} / 1,000 | "
+      f"{by.time_s.mean()[s]:.1f} ± {by.time_s.std()[s]:.1f} | "
+      f"{by.path_efficiency.mean()[s]:.3f} ± {by.path_efficiency.std()[s]:.3f} | "
+      f"{by.angular_error_deg.mean()[s]:.1f} ± {by.angular_error_deg.std()[s]:.1f} |"
+    )
+    assert row in text, row
+  new = pd.read_csv(HALF / "comparison.csv").set_index(["shape", "metric"])
+  avoid = pd.read_csv(AVOID / "comparison.csv").set_index(["shape", "metric"])
+  old = pd.read_csv(RESULTS / "comparison.csv")
+  old = old[old.controller == "chen2015"].set_index(["shape", "metric"])
+  keys = [k for k in new.index if k[1] != "success_rate"]
+
+  def listed(cells):
+    return ", ".join(f"the {SHAPE_NAMES[s]}'s {METRIC_NAMES[m]}" for s, m in cells)
+
+  within = [k for k in keys if new.loc[k, "within_1sd"]]
+  passing = [k for k in keys if new.loc[k, "passes_05"]]
+  n_avoid = sum(bool(avoid.loc[k, "within_1sd"]) for k in keys)
+  n_old = sum(bool(old.loc[k, "within_1sd"]) for k in keys)
+  assert f"{len(within)} of the 9 metric cells ({listed(within)}); at full speed" in flat
+  assert f"with the same switch, {n_avoid}, and at the defaults {n_old}." in flat
+  assert f"{len(passing)} of the 9 metric cells pass ({listed(passing) or 'none'})" in flat
+  assert sum(bool(avoid.loc[k, "passes_05"]) for k in keys) == 2  # "against 2 at full speed"
+  assert sum(bool(old.loc[k, "passes_05"]) for k in keys) == 2  # "and at the defaults"
+  rate = " / ".join(f"{100 * new.loc[(s, 'success_rate'), 'sim_mean']:.1f}" for s in TABLE1_SHAPES)
+  assert f"**Success** is {rate} %" in flat
+  fisher = {s: new.loc[(s, "success_rate")] for s in TABLE1_SHAPES}
+  passes = [s for s in TABLE1_SHAPES if fisher[s].passes_05]
+  told = " and ".join(f"the {SHAPE_NAMES[s]} (p = {fisher[s].welch_p:.2f})" for s in passes)
+  assert f"passes for {told}" in flat
+  for s in set(TABLE1_SHAPES) - set(passes):
+    assert f"fails for the {SHAPE_NAMES[s]} (p = {fisher[s].welch_p:.3f})" in flat
+  units = {"time_s": (1, " s"), "path_efficiency": (100, " %"), "angular_error_deg": (1, "°")}
+  for k in keys:
+    r = new.loc[k]
+    scale, unit = units[k[1]]
+    told = (
+      f"the {SHAPE_NAMES[k[0]]}'s {METRIC_NAMES[k[1]]}: {scale * (r.sim_mean - r.real_mean):+.1f}"
+      f"{unit} [{scale * r.diff_ci_low:+.1f}, {scale * r.diff_ci_high:+.1f}] (p = {r.welch_p:.2g})."
+    )
+    assert (told in flat) == (not r.passes_05), told
+
+  def means(table, metric, scale=1.0):
+    return [scale * table.loc[(s, metric), "sim_mean"] for s in TABLE1_SHAPES]
+
+  fast, slow = means(avoid, "time_s"), means(new, "time_s")
+  assert all(a < b for a, b in zip(fast, slow, strict=True))  # "lengthens every time"
+  assert (
+    f"({' / '.join(f'{v:.1f}' for v in fast)} s become {' / '.join(f'{v:.1f}' for v in slow)} s)"
+    in flat
+  )
+  pe_fast, pe_slow = means(avoid, "path_efficiency", 100), means(new, "path_efficiency", 100)
+  assert pe_slow[0] > pe_fast[0] and pe_slow[1] > pe_fast[1] and pe_slow[2] < pe_fast[2]
+  for a, b in zip(pe_fast, pe_slow, strict=True):
+    assert f"{a:.1f} → {b:.1f} %" in flat
+  ae_fast, ae_slow = means(avoid, "angular_error_deg"), means(new, "angular_error_deg")
+  assert ae_slow[0] < ae_fast[0] and ae_slow[2] > ae_fast[2]  # circle less, rectangle more
+  for i in (0, 2):
+    assert f"{ae_fast[i]:.1f}° → {ae_slow[i]:.1f}°" in flat
+  main = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+  i = main.index("**`chen2015` avoiding robots, slower**")
+  para = main[i : main.index("gives every cell", i)]
+  slow_wall = json.loads((SLOW / "data" / "provenance.json").read_text())["wall_s"]
+  assert f"{slow_wall:,.0f} s;" in para and f"{prov['wall_s']:,.0f} s; both" in para
+  assert f"times come to {' / '.join(f'{v:.1f}' for v in slow)} s" in para
+  assert f"{len(within)} of the 9 metric cells are within 1 sd" in para
+  assert f"and {len(passing)} pass Welch's t-test" in para
+  ae = new.loc[("scalene_triangle", "angular_error_deg"), "sim_mean"]
+  assert f"({ae:.1f}° against 90.1°)" in para
