@@ -788,6 +788,20 @@ def test_crowd_study_readme_recomputes_from_crowd_csv_and_the_trials():
 
 
 AVOID = ROOT / "analysis" / "results" / "table1_chen_avoid"
+
+
+def _result_cells(cell: pd.DataFrame) -> str:
+  """A Table I README row's cells after its labels: successes / trials, then time, path
+  efficiency and angular error as mean ± sd over the successful trials."""
+  ok = cell[cell.status == "success"]
+  return (
+    f"{int(cell.success.sum()):,} / {len(cell):,} | "
+    f"{ok.time_s.mean():.1f} ± {ok.time_s.std():.1f} | "
+    f"{ok.path_efficiency.mean():.3f} ± {ok.path_efficiency.std():.3f} | "
+    f"{ok.angular_error_deg.mean():.1f} ± {ok.angular_error_deg.std():.1f} |"
+  )
+
+
 TABLE1_SHAPES = ("circle", "scalene_triangle", "rectangle")
 
 
@@ -807,16 +821,9 @@ def test_chen_avoid_readme_recomputes_from_its_trials_and_comparisons():
   flat = " ".join(text.split())
   wall = json.loads((AVOID / "data" / "provenance.json").read_text())["wall_s"]
   assert f"in one run of {wall:,.0f} s" in flat
-  ok = trials[trials.status == "success"]
-  by = ok.groupby("object_shape")
   names = {"circle": "circle", "scalene_triangle": "scalene triangle", "rectangle": "rectangle"}
   for s in TABLE1_SHAPES:
-    n_ok = int(trials[trials.object_shape == s].success.sum())
-    row = (
-      f"| {names[s]} | {n_ok:,} / 1,000 | {by.time_s.mean()[s]:.1f} ± {by.time_s.std()[s]:.1f} | "
-      f"{by.path_efficiency.mean()[s]:.3f} ± {by.path_efficiency.std()[s]:.3f} | "
-      f"{by.angular_error_deg.mean()[s]:.1f} ± {by.angular_error_deg.std()[s]:.1f} |"
-    )
+    row = f"| {names[s]} | " + _result_cells(trials[trials.object_shape == s])
     assert row in text, row
   new = pd.read_csv(AVOID / "comparison.csv").set_index(["shape", "metric"])
   old = pd.read_csv(RESULTS / "comparison.csv")
@@ -970,13 +977,7 @@ def test_chen_slow_readme_recomputes_from_its_trials_and_comparisons():
   assert sum(s["trials_run"] for s in prov["sessions"]) == len(trials)
   both = pd.concat([pd.read_parquet(AVOID / "data" / "trials.parquet"), trials])
   for (speed, shape), cell in both.groupby(["robot_max_speed_m_s", "object_shape"]):
-    ok = cell[cell.status == "success"]
-    row = (
-      f"| {speed:g} | {SHAPE_NAMES[shape]} | {int(cell.success.sum()):,} / {len(cell):,} | "
-      f"{ok.time_s.mean():.1f} ± {ok.time_s.std():.1f} | "
-      f"{ok.path_efficiency.mean():.3f} ± {ok.path_efficiency.std():.3f} | "
-      f"{ok.angular_error_deg.mean():.1f} ± {ok.angular_error_deg.std():.1f} |"
-    )
+    row = f"| {speed:g} | {SHAPE_NAMES[shape]} | " + _result_cells(cell)
     assert row in text, row
   comp = {0.129: pd.read_csv(AVOID / "comparison.csv")}
   comp |= {v: pd.read_csv(SLOW / f"speed_{v:g}" / "comparison.csv") for v in SLOW_SPEEDS}
@@ -1039,16 +1040,8 @@ def test_chen_half_readme_recomputes_from_its_trials_and_comparisons():
   prov = json.loads((HALF / "data" / "provenance.json").read_text())
   assert f"in one run of {prov['wall_s']:,.0f} s" in flat
   assert f"code of commit {prov['git_commit'][:7]}" in flat
-  ok = trials[trials.status == "success"]
-  by = ok.groupby("object_shape")
   for s in TABLE1_SHAPES:
-    n_ok = int(trials[trials.object_shape == s].success.sum())
-    row = (
-      f"| {SHAPE_NAMES[s]} | {n_ok:,} / 1,000 | "
-      f"{by.time_s.mean()[s]:.1f} ± {by.time_s.std()[s]:.1f} | "
-      f"{by.path_efficiency.mean()[s]:.3f} ± {by.path_efficiency.std()[s]:.3f} | "
-      f"{by.angular_error_deg.mean()[s]:.1f} ± {by.angular_error_deg.std()[s]:.1f} |"
-    )
+    row = f"| {SHAPE_NAMES[s]} | " + _result_cells(trials[trials.object_shape == s])
     assert row in text, row
   new = pd.read_csv(HALF / "comparison.csv").set_index(["shape", "metric"])
   avoid = pd.read_csv(AVOID / "comparison.csv").set_index(["shape", "metric"])
