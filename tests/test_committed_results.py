@@ -1106,3 +1106,81 @@ def test_chen_half_readme_recomputes_from_its_trials_and_comparisons():
   assert f"and {len(passing)} pass Welch's t-test" in para
   ae = new.loc[("scalene_triangle", "angular_error_deg"), "sim_mean"]
   assert f"({ae:.1f}° against 90.1°)" in para
+
+
+FRICTION = ROOT / "analysis" / "results" / "table1_chen_half_friction"
+
+
+def test_chen_half_friction_readme_recomputes_from_its_trials_and_effects():
+  """analysis/results/table1_chen_half_friction/: the trials per point and wall time from the
+  provenance, each row of its table from its trials and table1_chen_half's (friction 0.3), the
+  means and differences of factor_effects.csv from those trials, and every change the README
+  quotes from factor_effects.csv."""
+  import json
+  import tomllib
+
+  spec = tomllib.loads((ROOT / "sweeps" / "table1_chen_half_friction.toml").read_text())
+  half = tomllib.loads((ROOT / "sweeps" / "table1_chen_half.toml").read_text())
+  assert spec["base"] == half["base"] and spec["points"] == half["points"]
+  assert spec["axes"] == {"robot_friction": [0.15, 0.6]}
+  trials = pd.read_parquet(FRICTION / "data" / "trials.parquet")
+  base = pd.read_parquet(HALF / "data" / "trials.parquet")
+  assert set(base.robot_friction) == {0.3} and set(trials.robot_friction) == {0.15, 0.6}
+  prov = json.loads((FRICTION / "data" / "provenance.json").read_text())
+  per = prov["trials_per_point"]
+  assert (trials.groupby("point_id").size() == per).all()
+  text = (FRICTION / "README.md").read_text(encoding="utf-8")
+  flat = " ".join(text.split())
+  assert f"{per} trials per point ({len(trials):,} in all)" in text
+  assert f"it ran in {prov['wall_s']:.0f} s" in flat
+  both = pd.concat([base, trials], ignore_index=True)
+  for (friction, shape), cell in both.groupby(["robot_friction", "object_shape"]):
+    row = f"| {friction:g} | {SHAPE_NAMES[shape]} | " + _result_cells(cell)
+    assert row in text, row
+  fx = pd.read_csv(FRICTION / "factor_effects.csv")
+  assert (fx.factor == "robot_friction").all() and (fx.baseline == 0.3).all()
+  assert len(fx) == 3 * 2 * 4
+  for r in fx[fx.metric != "success_rate"].itertuples():
+    a = base[(base.object_shape == r.shape) & base.success][r.metric]
+    b = trials[
+      (trials.object_shape == r.shape) & (trials.robot_friction == r.level) & trials.success
+    ][r.metric]
+    assert (r.base_n, r.level_n) == (len(a), len(b))
+    np.testing.assert_allclose([r.base_mean, r.level_mean], [a.mean(), b.mean()], rtol=1e-9)
+    assert r.diff == pytest.approx(b.mean() - a.mean())
+    assert r.significant == (r.diff_ci_low > 0 or r.diff_ci_high < 0)
+  fx = fx.set_index(["shape", "level", "metric"]).sort_index()
+
+  def told(shape, level, metric, scale=1.0, unit=""):
+    r = fx.loc[(shape, level, metric)]
+    return (
+      f"{scale * r.base_mean:.1f} → {scale * r.level_mean:.1f}{unit} ({scale * r['diff']:+.1f} "
+      f"[{scale * r.diff_ci_low:+.1f}, {scale * r.diff_ci_high:+.1f}])"
+    )
+
+  for shape, level, metric, scale, unit in (
+    ("scalene_triangle", 0.15, "angular_error_deg", 1, "°"),
+    ("scalene_triangle", 0.6, "angular_error_deg", 1, "°"),
+    ("circle", 0.15, "angular_error_deg", 1, "°"),
+    ("circle", 0.6, "angular_error_deg", 1, "°"),
+    ("circle", 0.6, "path_efficiency", 100, " %"),
+    ("scalene_triangle", 0.6, "path_efficiency", 100, " %"),
+    ("circle", 0.6, "time_s", 1, " s"),
+    ("scalene_triangle", 0.6, "time_s", 1, " s"),
+    ("rectangle", 0.6, "time_s", 1, " s"),
+  ):
+    assert told(shape, level, metric, scale, unit) in flat, (shape, level, metric)
+  metrics = fx[fx.index.get_level_values("metric") != "success_rate"]
+  assert f"{int(metrics.significant.sum())} of the 18 metric changes are significant" in flat
+  tri = fx.loc[("scalene_triangle", 0.6, "angular_error_deg")]
+  assert f"adds {tri['diff']:.1f}° of the {90.1 - tri.base_mean:.1f}° missing" in flat
+  still = fx.loc[("scalene_triangle", 0.15, "angular_error_deg")]
+  assert still.diff_ci_low < 0 < still.diff_ci_high  # "its CI spans 0"
+  circle = fx.loc[("circle", 0.15)]
+  assert abs(circle.loc["angular_error_deg", "level_mean"] - 26.7) <= 16.8  # within 1 sd
+  assert abs(circle.loc["time_s", "level_mean"] - 220.0) > 26.3  # its time is not
+  main = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+  i = main.index("**`chen2015` avoiding robots, slower**")
+  para = main[i : main.index("gives every cell", i)]
+  assert f"{per} trials per point, {prov['wall_s']:.0f} s)" in para
+  assert f"short ({tri.level_mean:.1f}° at 0.6)" in para
