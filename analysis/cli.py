@@ -93,14 +93,15 @@ def run(args: argparse.Namespace) -> int:
     print(f"{PROG}: error: no such results: {', '.join(missing)}", file=sys.stderr)
     return 2
   where = getattr(args, "where", ())
+  force = getattr(args, "force", False)
   try:
-    store.check_writable(out)
-    # Load and select before the output folder is claimed: bad results or a --where that
-    # matches nothing leave no folder behind.
+    # Refuse a folder that holds other results first; then load and select before the output
+    # folder is claimed, so that bad results or a --where that matches nothing leave no folder.
+    store.check_owner(store.check_writable(out), "figures", None, force)
     trials, provenance = io.load_results(args.results)
     if where:
       trials = io.select(trials, where)
-    with store.open_folder(out, "figures", force=getattr(args, "force", False)):
+    with store.open_folder(out, "figures", force=force):
       written = report.write_report(
         trials,
         provenance,
