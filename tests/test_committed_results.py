@@ -1184,3 +1184,67 @@ def test_chen_half_friction_readme_recomputes_from_its_trials_and_effects():
   para = main[i : main.index("gives every cell", i)]
   assert f"{per} trials per point, {prov['wall_s']:.0f} s)" in para
   assert f"short ({tri.level_mean:.1f}° at 0.6)" in para
+
+
+FOV = ROOT / "analysis" / "results" / "table1_chen_half_fov"
+
+
+def test_chen_half_fov_readme_recomputes_from_its_trials_and_effects():
+  """analysis/results/table1_chen_half_fov/: the trials per point and wall time, each row of its
+  table from its trials and table1_chen_half's (56 deg), factor_effects.csv's means and
+  differences from those trials, and each change and count the README quotes."""
+  import json
+  import tomllib
+
+  spec = tomllib.loads((ROOT / "sweeps" / "table1_chen_half_fov.toml").read_text())
+  half = tomllib.loads((ROOT / "sweeps" / "table1_chen_half.toml").read_text())
+  assert spec["base"] == half["base"] and spec["points"] == half["points"]
+  assert spec["axes"] == {"camera_fov_deg": [48.0]}
+  trials = pd.read_parquet(FOV / "data" / "trials.parquet")
+  base = pd.read_parquet(HALF / "data" / "trials.parquet")
+  assert set(base.camera_fov_deg) == {56.0} and set(trials.camera_fov_deg) == {48.0}
+  prov = json.loads((FOV / "data" / "provenance.json").read_text())
+  per = prov["trials_per_point"]
+  assert (trials.groupby("point_id").size() == per).all()
+  text = (FOV / "README.md").read_text(encoding="utf-8")
+  flat = " ".join(text.split())
+  assert f"{per} trials per point ({len(trials):,} in all)" in text
+  assert f"it ran in {prov['wall_s']:.0f} s" in flat
+  both = pd.concat([base, trials], ignore_index=True)
+  for (fov, shape), cell in both.groupby(["camera_fov_deg", "object_shape"]):
+    row = f"| {fov:g} | {SHAPE_NAMES[shape]} | " + _result_cells(cell)
+    assert row in text, row
+  fx = pd.read_csv(FOV / "factor_effects.csv")
+  assert (fx.factor == "camera_fov_deg").all() and (fx.baseline == 56.0).all()
+  assert (fx.level == 48.0).all() and len(fx) == 3 * 4
+  real = pd.read_csv(REAL, comment="#").set_index("shape")
+  units = {"time_s": (1, " s"), "path_efficiency": (100, " %"), "angular_error_deg": (1, "°")}
+  toward = []
+  for r in fx[fx.metric != "success_rate"].itertuples():
+    a = base[(base.object_shape == r.shape) & base.success][r.metric]
+    b = trials[(trials.object_shape == r.shape) & trials.success][r.metric]
+    assert (r.base_n, r.level_n) == (len(a), len(b))
+    np.testing.assert_allclose([r.base_mean, r.level_mean], [a.mean(), b.mean()], rtol=1e-9)
+    assert r.significant == (r.diff_ci_low > 0 or r.diff_ci_high < 0)
+    scale, unit = units[r.metric]
+    told = (
+      f"{METRIC_NAMES[r.metric]} {scale * r.base_mean:.1f} → {scale * r.level_mean:.1f}{unit} "
+      f"({scale * r.diff:+.1f} [{scale * r.diff_ci_low:+.1f}, {scale * r.diff_ci_high:+.1f}])"
+    )
+    assert told in flat, told
+    if r.significant:
+      target = real.loc[r.shape, METRICS[r.metric][1]]
+      toward.append(abs(r.level_mean - target) < abs(r.base_mean - target))
+    if r.metric != "path_efficiency":  # "no time, and no angular error, moves"
+      assert not r.significant, r
+  n = len(toward)
+  assert (
+    f"(their CI excludes 0): {n} of the 9; towards the real robots' mean: {sum(toward)}" in flat
+  )
+  assert f"away from it: {n - sum(toward)}" in flat
+  pe = fx[fx.metric == "path_efficiency"]["diff"].abs().max()
+  assert f"the largest path-efficiency change is {100 * pe:.1f} points" in flat
+  main = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+  i = main.index("**`chen2015` avoiding robots, slower**")
+  para = main[i : main.index("gives every cell", i)]
+  assert f"{per} trials per shape) moves no time and no angular error beyond its CI" in para
