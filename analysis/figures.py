@@ -330,18 +330,15 @@ def table1_shape_of(trials: pd.DataFrame) -> str | None:
   return shapes.pop() if len(shapes) == 1 else None
 
 
-def _real_band(ax, metric: str, shape: str, colour: str) -> bool:
+def _real_band(ax, metric: str, shape: str, colour: str) -> None:
   """The real e-pucks' Table I mean (dashed) and ± 1 sd (shaded) across `ax`, for `shape`."""
   real = stats.reference_stats(stats.REAL_TABLE1)
   row = real[(real["shape"] == shape) & (real["metric"] == metric)]
-  if row.empty:
-    return False
   scale = DISPLAY[metric][2]
   mean, sd = float(row["mean"].iloc[0]) * scale, float(row["sd"].iloc[0]) * scale
   ax.axhline(mean, color=colour, linestyle="--", linewidth=1.0)
   if metric != "success_rate":  # a rate's binomial sd over 15 trials is no spread of trials
     ax.axhspan(mean - sd, mean + sd, color=colour, alpha=0.12, linewidth=0)
-  return True
 
 
 @_styled
@@ -386,9 +383,9 @@ def sweep_curves(
   drawn: list[dict] = []
   by_line = dict(iter(trials.groupby(keys, sort=False, dropna=False)))
   banded: dict[str, str] = {}  # Table I shape -> the colour of its band (its first line's)
+  geometry = axis.startswith(TABLE1_GEOMETRY)  # the axis moves the task off Table I's
   for i, (key, line) in enumerate(lines):
     named = dict(zip(keys, key, strict=True))
-    geometry = axis.startswith(TABLE1_GEOMETRY)  # the axis moves the task off Table I's
     shape = None if geometry else table1_shape_of(by_line[key])
     if shape is not None and shape not in banded:
       banded[shape] = f"C{i % 10}"

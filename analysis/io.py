@@ -212,7 +212,7 @@ def select(trials: pd.DataFrame, where: Sequence[str]) -> pd.DataFrame:
       )
     value = _condition_value(trials, name, text)
     column = trials[name]
-    if isinstance(value, float) and not isinstance(value, bool):
+    if isinstance(value, float):
       match = (column - value).abs() <= 1e-9 * max(abs(value), 1e-300)
     else:
       match = column == value

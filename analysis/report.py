@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis import beyond, fidelity, figures, io, stats
+from analysis import beyond, fidelity, figures, stats
 from analysis.markdown import interval, markdown_table, num, pm
 from mjx_swarm import store
 
@@ -537,34 +537,3 @@ def write_report(
   written.append(out / "report.md")
   store.write_text(written[-1], "\n".join(md))
   return written
-
-
-def build_report(
-  results: Sequence[str | Path],
-  out: str | Path,
-  n_boot: int = stats.N_BOOT,
-  seed: int = stats.SEED,
-  vector: str = "pdf",
-  notes: str | Path | None = None,
-  where: Sequence[str] = (),
-) -> list[Path]:
-  """Load results folders/files and write the report (see `write_report`).
-
-  Args:
-      results: results folders or trials table files.
-      out: output folder.
-      n_boot: bootstrap resamples.
-      seed: bootstrap seed.
-      vector: "pdf" or "svg".
-      notes: markdown file for the "Analysis" section.
-      where: "NAME=VALUE" conditions: report only the trials that meet them (`io.select`).
-
-  Returns:
-      Paths of all written files.
-  """
-  trials, provenance = io.load_results(results)
-  if where:
-    trials = io.select(trials, where)
-  return write_report(
-    trials, provenance, out, io.load_trajectories(results), n_boot, seed, vector, notes, where
-  )
