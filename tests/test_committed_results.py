@@ -1111,44 +1111,53 @@ def test_chen_half_readme_recomputes_from_its_trials_and_comparisons():
 FRICTION = ROOT / "analysis" / "results" / "table1_chen_half_friction"
 
 
-def test_chen_half_friction_readme_recomputes_from_its_trials_and_effects():
-  """analysis/results/table1_chen_half_friction/: the trials per point and wall time from the
-  provenance, each row of its table from its trials and table1_chen_half's (friction 0.3), the
-  means and differences of factor_effects.csv from those trials, and every change the README
-  quotes from factor_effects.csv."""
+def _half_factor_study(folder: Path, factor: str, levels: list, baseline: float):
+  """The checks every one-factor study beside table1_chen_half shares: its sweep file is the
+  half-speed one with `factor` at `levels`, the trials per point and wall time of its README,
+  each row of its table (table1_chen_half's trials as the baseline row), and factor_effects.csv's
+  counts, means and significance from the trials. Returns (trials, README text flattened,
+  factor_effects.csv, provenance)."""
   import json
   import tomllib
 
-  spec = tomllib.loads((ROOT / "sweeps" / "table1_chen_half_friction.toml").read_text())
+  spec = tomllib.loads((ROOT / "sweeps" / f"{folder.name}.toml").read_text())
   half = tomllib.loads((ROOT / "sweeps" / "table1_chen_half.toml").read_text())
   assert spec["base"] == half["base"] and spec["points"] == half["points"]
-  assert spec["axes"] == {"robot_friction": [0.15, 0.6]}
-  trials = pd.read_parquet(FRICTION / "data" / "trials.parquet")
+  assert spec["axes"] == {factor: levels}
+  trials = pd.read_parquet(folder / "data" / "trials.parquet")
   base = pd.read_parquet(HALF / "data" / "trials.parquet")
-  assert set(base.robot_friction) == {0.3} and set(trials.robot_friction) == {0.15, 0.6}
-  prov = json.loads((FRICTION / "data" / "provenance.json").read_text())
+  assert set(base[factor]) == {baseline} and set(trials[factor]) == set(levels)
+  prov = json.loads((folder / "data" / "provenance.json").read_text())
   per = prov["trials_per_point"]
   assert (trials.groupby("point_id").size() == per).all()
-  text = (FRICTION / "README.md").read_text(encoding="utf-8")
+  text = (folder / "README.md").read_text(encoding="utf-8")
   flat = " ".join(text.split())
   assert f"{per} trials per point ({len(trials):,} in all)" in text
   assert f"it ran in {prov['wall_s']:.0f} s" in flat
   both = pd.concat([base, trials], ignore_index=True)
-  for (friction, shape), cell in both.groupby(["robot_friction", "object_shape"]):
-    row = f"| {friction:g} | {SHAPE_NAMES[shape]} | " + _result_cells(cell)
+  for (value, shape), cell in both.groupby([factor, "object_shape"]):
+    row = f"| {value:g} | {SHAPE_NAMES[shape]} | " + _result_cells(cell)
     assert row in text, row
-  fx = pd.read_csv(FRICTION / "factor_effects.csv")
-  assert (fx.factor == "robot_friction").all() and (fx.baseline == 0.3).all()
-  assert len(fx) == 3 * 2 * 4
+  fx = pd.read_csv(folder / "factor_effects.csv")
+  assert (fx.factor == factor).all() and (fx.baseline == baseline).all()
+  assert len(fx) == 3 * len(levels) * 4
   for r in fx[fx.metric != "success_rate"].itertuples():
     a = base[(base.object_shape == r.shape) & base.success][r.metric]
-    b = trials[
-      (trials.object_shape == r.shape) & (trials.robot_friction == r.level) & trials.success
-    ][r.metric]
+    b = trials[(trials.object_shape == r.shape) & (trials[factor] == r.level) & trials.success]
     assert (r.base_n, r.level_n) == (len(a), len(b))
-    np.testing.assert_allclose([r.base_mean, r.level_mean], [a.mean(), b.mean()], rtol=1e-9)
-    assert r.diff == pytest.approx(b.mean() - a.mean())
+    np.testing.assert_allclose(
+      [r.base_mean, r.level_mean], [a.mean(), b[r.metric].mean()], rtol=1e-9
+    )
+    assert r.diff == pytest.approx(b[r.metric].mean() - a.mean())
     assert r.significant == (r.diff_ci_low > 0 or r.diff_ci_high < 0)
+  return trials, flat, fx, prov
+
+
+def test_chen_half_friction_readme_recomputes_from_its_trials_and_effects():
+  """analysis/results/table1_chen_half_friction/: what `_half_factor_study` checks, and every
+  change the README quotes from factor_effects.csv."""
+  _, flat, fx, prov = _half_factor_study(FRICTION, "robot_friction", [0.15, 0.6], 0.3)
+  per = prov["trials_per_point"]
   fx = fx.set_index(["shape", "level", "metric"]).sort_index()
 
   def told(shape, level, metric, scale=1.0, unit=""):
@@ -1190,42 +1199,14 @@ FOV = ROOT / "analysis" / "results" / "table1_chen_half_fov"
 
 
 def test_chen_half_fov_readme_recomputes_from_its_trials_and_effects():
-  """analysis/results/table1_chen_half_fov/: the trials per point and wall time, each row of its
-  table from its trials and table1_chen_half's (56 deg), factor_effects.csv's means and
-  differences from those trials, and each change and count the README quotes."""
-  import json
-  import tomllib
-
-  spec = tomllib.loads((ROOT / "sweeps" / "table1_chen_half_fov.toml").read_text())
-  half = tomllib.loads((ROOT / "sweeps" / "table1_chen_half.toml").read_text())
-  assert spec["base"] == half["base"] and spec["points"] == half["points"]
-  assert spec["axes"] == {"camera_fov_deg": [48.0]}
-  trials = pd.read_parquet(FOV / "data" / "trials.parquet")
-  base = pd.read_parquet(HALF / "data" / "trials.parquet")
-  assert set(base.camera_fov_deg) == {56.0} and set(trials.camera_fov_deg) == {48.0}
-  prov = json.loads((FOV / "data" / "provenance.json").read_text())
+  """analysis/results/table1_chen_half_fov/: what `_half_factor_study` checks, and each change
+  and count the README quotes."""
+  _, flat, fx, prov = _half_factor_study(FOV, "camera_fov_deg", [48.0], 56.0)
   per = prov["trials_per_point"]
-  assert (trials.groupby("point_id").size() == per).all()
-  text = (FOV / "README.md").read_text(encoding="utf-8")
-  flat = " ".join(text.split())
-  assert f"{per} trials per point ({len(trials):,} in all)" in text
-  assert f"it ran in {prov['wall_s']:.0f} s" in flat
-  both = pd.concat([base, trials], ignore_index=True)
-  for (fov, shape), cell in both.groupby(["camera_fov_deg", "object_shape"]):
-    row = f"| {fov:g} | {SHAPE_NAMES[shape]} | " + _result_cells(cell)
-    assert row in text, row
-  fx = pd.read_csv(FOV / "factor_effects.csv")
-  assert (fx.factor == "camera_fov_deg").all() and (fx.baseline == 56.0).all()
-  assert (fx.level == 48.0).all() and len(fx) == 3 * 4
   real = pd.read_csv(REAL, comment="#").set_index("shape")
   units = {"time_s": (1, " s"), "path_efficiency": (100, " %"), "angular_error_deg": (1, "°")}
   toward = []
   for r in fx[fx.metric != "success_rate"].itertuples():
-    a = base[(base.object_shape == r.shape) & base.success][r.metric]
-    b = trials[(trials.object_shape == r.shape) & trials.success][r.metric]
-    assert (r.base_n, r.level_n) == (len(a), len(b))
-    np.testing.assert_allclose([r.base_mean, r.level_mean], [a.mean(), b.mean()], rtol=1e-9)
-    assert r.significant == (r.diff_ci_low > 0 or r.diff_ci_high < 0)
     scale, unit = units[r.metric]
     told = (
       f"{METRIC_NAMES[r.metric]} {scale * r.base_mean:.1f} → {scale * r.level_mean:.1f}{unit} "
