@@ -965,15 +965,9 @@ def test_chen_slow_readme_recomputes_from_its_trials_and_comparisons():
     ratio = point["robot_drive_time_constant_s"] / point["robot_max_speed_m_s"]
     assert ratio == pytest.approx(0.05 / 0.129)
   assert sorted({p["robot_max_speed_m_s"] for p in spec["points"]}) == sorted(SLOW_SPEEDS)
-  trials = pd.read_parquet(SLOW / "data" / "trials.parquet")
+  trials, text, flat = _study_folder(SLOW, len(spec["points"]))
   assert trials.chen_approach_avoid.all() and not trials.duplicated(["point_id", "trial"]).any()
   prov = json.loads((SLOW / "data" / "provenance.json").read_text())
-  per = prov["trials_per_point"]
-  assert (trials.groupby("point_id").size() == per).all()
-  text = (SLOW / "README.md").read_text(encoding="utf-8")
-  flat = " ".join(text.split())
-  assert f"{per} trials per point ({len(trials):,} in all)" in text
-  assert f"it ran in {prov['wall_s']:.0f} s" in flat
   assert sum(s["trials_run"] for s in prov["sessions"]) == len(trials)
   both = pd.concat([pd.read_parquet(AVOID / "data" / "trials.parquet"), trials])
   for (speed, shape), cell in both.groupby(["robot_max_speed_m_s", "object_shape"]):
@@ -1124,16 +1118,10 @@ def _half_factor_study(folder: Path, factor: str, levels: list, baseline: float)
   half = tomllib.loads((ROOT / "sweeps" / "table1_chen_half.toml").read_text())
   assert spec["base"] == half["base"] and spec["points"] == half["points"]
   assert spec["axes"] == {factor: levels}
-  trials = pd.read_parquet(folder / "data" / "trials.parquet")
+  trials, text, flat = _study_folder(folder, len(spec["points"]) * len(levels))
   base = pd.read_parquet(HALF / "data" / "trials.parquet")
   assert set(base[factor]) == {baseline} and set(trials[factor]) == set(levels)
   prov = json.loads((folder / "data" / "provenance.json").read_text())
-  per = prov["trials_per_point"]
-  assert (trials.groupby("point_id").size() == per).all()
-  text = (folder / "README.md").read_text(encoding="utf-8")
-  flat = " ".join(text.split())
-  assert f"{per} trials per point ({len(trials):,} in all)" in text
-  assert f"it ran in {prov['wall_s']:.0f} s" in flat
   both = pd.concat([base, trials], ignore_index=True)
   for (value, shape), cell in both.groupby([factor, "object_shape"]):
     row = f"| {value:g} | {SHAPE_NAMES[shape]} | " + _result_cells(cell)
