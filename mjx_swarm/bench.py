@@ -120,7 +120,7 @@ def bench_mjx(
       f"warp_{k}_per_world": v / batch for k, v in warp_engine.contacts_held(state[0]).items()
     }
     held["warp_contacts_per_world_budget"] = warp_engine.contacts_per_world(
-      prep.static.n_slots, prep.static.n_obstacles
+      prep.static.n_slots, prep.static.n_obstacles, prep.static.floor_feet
     )
   return dict(
     backend=name,

@@ -42,6 +42,9 @@ BACKENDS = ("auto", "mjx-warp", "mjx", "mujoco")
 FAULT_KINDS = ("stop", "sensing")
 # Proximity sensor layouts (their ray bearings: params.RAY_LAYOUTS).
 PROXIMITY_LAYOUTS = ("front3", "epuck8")
+# How the object rests on the floor (scene.floor_support_points): where its floor friction acts.
+FLOOR_SUPPORTS = ("corners", "uniform")
+FLOOR_FEET = 24  # [assumed] support points of object_floor_support = "uniform"
 MAX_OBSTACLES = 8
 MAX_WAYPOINTS = 16
 # Variables whose value is geometry (lists of [x, y] points), given as JSON / TOML arrays.
@@ -314,6 +317,20 @@ class Scenario:
   )
   object_friction: float = _var(
     0.34, "", 0.0, 2.0, "Coulomb friction of object on floor", "[chen15] F/(m g) of Table I"
+  )
+  object_floor_support: str = _var(
+    "corners",
+    "",
+    doc="where the object's floor friction acts: 'corners', MuJoCo's convex-plane contact "
+    "(up to 4 points of its hull's base: a polygon's corners, 3 points of a cylinder's rim); "
+    "'uniform', 24 feet spread over its footprint (scene.floor_support_points), each "
+    "bearing an equal share of its weight, so the floor resists turning as a uniform pressure does "
+    "(mu m g times the footprint's mean distance from the centroid)",
+    source="[assumed] corners: the torque that turns the object is 1.3x (circle), 2.1x (Table I "
+    "triangle) and 1.9x (Table I rectangle) that under a uniform pressure "
+    "(tests/test_floor_support.py); how the real objects press on the floor is not measured",
+    choices=FLOOR_SUPPORTS,
+    kind="static",
   )
   object_restitution: float = _var(0.0, "", 0.0, 0.95, "coefficient of restitution of impacts")
   object_linear_damping: float = _var(
@@ -950,4 +967,5 @@ CONTACT_BUDGET_MARGIN = 8  # contacts beyond two per robot slot (floor, walls), 
 def contact_budget(s: Scenario, n_slots: int) -> int:
   """How many contacts MJX passes to its solver per step (the closest ones): the model's
   ``max_contact_points`` (``scene.build_xml``) and ``params.Static.contact_budget``."""
-  return s.mjx_contacts or 2 * n_slots + CONTACT_BUDGET_MARGIN + 4 * len(s.obstacles)
+  feet = FLOOR_FEET if s.object_floor_support == "uniform" else 0
+  return s.mjx_contacts or 2 * n_slots + CONTACT_BUDGET_MARGIN + 4 * len(s.obstacles) + feet

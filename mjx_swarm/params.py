@@ -52,6 +52,7 @@ class Static:
   # Obstacles, the moving goal, faults and sensor noise; each off (0 / False) leaves the
   # compiled program as it was.
   n_obstacles: int = 0
+  floor_feet: int = 0  # the object's floor contacts of object_floor_support = "uniform"
   n_obstacle_verts: int = 0  # vertices of the largest obstacle (smaller ones are padded)
   n_waypoints: int = 0  # moving goal waypoints; 0: a fixed goal
   faults: bool = False  # fault_fraction > 0
@@ -144,6 +145,7 @@ def static_of(s: config.Scenario, n_slots: int) -> Static:
     robot_collisions=s.robot_collisions,
     contact_budget=config.contact_budget(s, n_slots),
     n_obstacles=len(s.obstacles),
+    floor_feet=config.FLOOR_FEET if s.object_floor_support == "uniform" else 0,
     n_obstacle_verts=max((len(o) for o in s.obstacles), default=0),
     n_waypoints=len(s.goal_waypoints or ()),
     faults=s.faults,

@@ -104,6 +104,58 @@ def initial_qpos(s: config.Scenario, n_slots: int, rng: np.random.Generator) -> 
   return np.concatenate([robots.reshape(-1), obj])
 
 
+FLOOR_FEET = config.FLOOR_FEET
+FOOT_RADIUS_M = 0.004  # their spheres, each inside the footprint by at least this much
+
+
+def floor_support_points(s: config.Scenario) -> np.ndarray:
+  """(FLOOR_FEET, 2) points [m] of the object's body frame on which a ``uniform`` floor support
+  rests: the centres of a centroidal Voronoi tessellation of the footprint (inset by the foot
+  radius; k-means of a fine grid over it, from evenly spaced grid nodes), moved so that their
+  mean is the centre of mass. Each point stands for about 1/FLOOR_FEET of the area, and equal
+  contacts under a level rigid body bear equal loads, so the floor's friction is spread over the
+  footprint as a uniform pressure's is."""
+  from scipy.cluster.vq import kmeans2
+
+  if s.object_shape == "circle":
+    a = np.linspace(0.0, 2.0 * np.pi, 64, endpoint=False)
+    poly = s.object_radius_m * np.stack([np.cos(a), np.sin(a)], 1)
+  else:
+    poly = np.asarray(
+      shapes.object_polygon(s.object_shape, s.object_size_m, s.object_aspect, s.shape_vertices)
+    )
+  inset = _inset(poly, FOOT_RADIUS_M)
+  lo, hi = inset.min(0), inset.max(0)
+  h = math.sqrt(shapes.polygon_area_centroid(inset)[0] / 4000.0)  # about 4,000 grid nodes
+  xs, ys = (np.arange(a + 0.5 * h, b, h) for a, b in zip(lo, hi, strict=True))
+  grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
+  grid = grid[_inside(inset, grid)]
+  start = grid[np.linspace(0, len(grid) - 1, FLOOR_FEET).round().astype(int)]
+  pts, _ = kmeans2(grid, start, iter=100, minit="matrix")
+  return pts - pts.mean(0)
+
+
+def _inside(poly: np.ndarray, p: np.ndarray) -> np.ndarray:
+  """Points ``p`` (n, 2) inside the convex ccw polygon ``poly`` (or on its boundary)."""
+  e = np.roll(poly, -1, 0) - poly
+  rel = p[:, None, :] - poly[None]
+  return np.all(e[None, :, 0] * rel[..., 1] - e[None, :, 1] * rel[..., 0] >= -1e-12, axis=1)
+
+
+def _inset(poly: np.ndarray, d: float) -> np.ndarray:
+  """The convex ccw polygon ``poly`` with every edge moved ``d`` inwards."""
+  e = np.roll(poly, -1, 0) - poly
+  n = np.stack([-e[:, 1], e[:, 0]], 1) / np.hypot(*e.T)[:, None]  # inward normals (ccw)
+  p = poly + d * n  # a point on each moved edge
+  out = []
+  for i in range(len(poly)):
+    j = (i - 1) % len(poly)  # the edge before vertex i meets edge i
+    a = np.array([[e[j, 0], -e[i, 0]], [e[j, 1], -e[i, 1]]])
+    t = np.linalg.solve(a, p[i] - p[j])
+    out.append(p[j] + t[0] * e[j])
+  return np.array(out)
+
+
 SOLVER_ITERATIONS = 8  # Newton iterations per step (fixed: tolerance 0)
 LS_ITERATIONS = 20  # line-search steps per Newton iteration (12 breaks padding exactness)
 
@@ -170,7 +222,17 @@ def build_xml(s: config.Scenario, n_slots: int) -> str:
           f'friction="{_fmt(ROBOT_ROBOT_FRICTION, ROBOT_ROBOT_FRICTION)}"/>'
         )
   mu = s.object_friction
-  pairs.append(f'<pair geom1="floor" geom2="object" condim="3" friction="{_fmt(mu, mu)}"/>')
+  feet = ""
+  if s.object_floor_support == "uniform":
+    z = FOOT_RADIUS_M - 0.5 * h
+    for k, (x, y) in enumerate(floor_support_points(s)):
+      feet += (
+        f'<geom name="foot{k}" type="sphere" size="{FOOT_RADIUS_M:.9g}" pos="{_fmt(x, y, z)}" '
+        f'mass="0" rgba="0 0 0 0"/>'
+      )
+      pairs.append(f'<pair geom1="floor" geom2="foot{k}" condim="3" friction="{_fmt(mu, mu)}"/>')
+  else:
+    pairs.append(f'<pair geom1="floor" geom2="object" condim="3" friction="{_fmt(mu, mu)}"/>')
   for w in ("wxn", "wxp", "wyn", "wyp"):
     pairs.append(
       f'<pair geom1="{w}" geom2="object" condim="3" '
@@ -198,7 +260,7 @@ def build_xml(s: config.Scenario, n_slots: int) -> str:
     <body name="object" pos="{_fmt(0, 0, 0)}">
       <freejoint name="object"/>
       <geom name="object" {obj_geom} mass="{mass:.9g}" rgba="0.2 0.4 0.8 1"/>
-      {_circle_hull_geom(s)}
+      {_circle_hull_geom(s)}{feet}
     </body>
   </worldbody>
   <actuator>{"".join(actuators)}</actuator>

@@ -51,14 +51,14 @@ def available() -> bool:
   return True
 
 
-def contacts_per_world(n_slots: int, n_obstacles: int = 0) -> int:
+def contacts_per_world(n_slots: int, n_obstacles: int = 0, floor_feet: int = 0) -> int:
   """Touching contacts one arena may hold at once, with a margin (``naconmax`` / worlds)."""
-  return CONTACTS_PER_SLOT * n_slots + CONTACTS_MARGIN + 8 * n_obstacles
+  return CONTACTS_PER_SLOT * n_slots + CONTACTS_MARGIN + 8 * n_obstacles + floor_feet
 
 
 def sizes(static: params_lib.Static, n_worlds: int) -> dict:
   """``naconmax`` (contacts over all worlds) and ``njmax`` (rows per world) of a batch."""
-  per = contacts_per_world(static.n_slots, static.n_obstacles)
+  per = contacts_per_world(static.n_slots, static.n_obstacles, static.floor_feet)
   return dict(naconmax=int(n_worlds) * per, njmax=ROWS_PER_CONTACT * per)
 
 
@@ -142,7 +142,8 @@ def data_bytes(m: mujoco.MjModel) -> int:
   slots: 3 dofs each beside the object's free joint), with its share of the contact buffer."""
   from mujoco import mjx
 
-  per = contacts_per_world(max(1, (m.nv - 6) // 3))
+  feet = sum(m.geom(i).name.startswith("foot") for i in range(m.ngeom))
+  per = contacts_per_world(max(1, (m.nv - 6) // 3), floor_feet=feet)
   d = jax.eval_shape(
     lambda: mjx.make_data(m, impl="warp", naconmax=per, njmax=ROWS_PER_CONTACT * per)
   )
