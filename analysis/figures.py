@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import math
+import textwrap
 import types
 from collections.abc import Sequence
 from pathlib import Path
@@ -132,7 +133,9 @@ def _save(fig: Figure, out: Path, name: str, vector: str) -> list[Path]:
 def _finish(fig: Figure, trials: pd.DataFrame, what: str, handles=None, labels=None) -> None:
   """Title with the trial and (always shown) diverged counts; shared legend below the panels."""
   diverged = int((trials["status"] == "diverged").sum())
-  fig.suptitle(f"{what}; {len(trials)} trials, {diverged} diverged (excluded)")
+  title = f"{what}; {len(trials)} trials, {diverged} diverged (excluded)"
+  width = round(10 * fig.get_figwidth())  # characters of the title's font that fit the figure
+  fig.suptitle("\n".join(textwrap.wrap(title, width, break_on_hyphens=False)))
   if handles is None:
     handles, labels = fig.axes[0].get_legend_handles_labels()
   longest = max((len(str(label)) for label in labels), default=1)
@@ -296,8 +299,11 @@ def shape_bars(table: pd.DataFrame, trials: pd.DataFrame, out: Path, vector: str
 
 
 def switch_label(name: str, on) -> str:
-  """A line's label for a switch the trials turn on and off (`stats.sweep_flags`)."""
-  return f"{name.replace('_', ' ')} {'on' if on else 'off'}"
+  """A line's label for a switch the trials turn on and off, or between choices
+  (`stats.sweep_flags`)."""
+  if isinstance(on, (bool, np.bool_)):
+    on = "on" if on else "off"
+  return f"{name.replace('_', ' ')} {on}"
 
 
 # Parameters that pick a Table I experiment: `mjx_swarm.reference.table1_row`'s, and the mass.

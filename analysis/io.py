@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Iterable, Sequence
@@ -113,7 +114,24 @@ def load_results(paths: Iterable[str | Path]) -> tuple[pd.DataFrame, list[dict]]
     if unknown:
       raise ValueError(f"{table}: unknown status value(s) {unknown}; expected {STATUSES}")
     frames.append(trials.assign(source=str(table)))
-  return pd.concat(frames, ignore_index=True), [read_provenance(t) for t in tables]
+  return pd.concat(_with_defaults(frames), ignore_index=True), [read_provenance(t) for t in tables]
+
+
+def _with_defaults(frames: list[pd.DataFrame]) -> list[pd.DataFrame]:
+  """Tables written before a scenario variable existed lack its column, and their trials ran at
+  its default: where another table has the column, theirs gets the default (not a missing value
+  that would read as a condition of its own)."""
+  from mjx_swarm import config
+
+  present = set().union(*(f.columns for f in frames))
+  added = [
+    n
+    for n, f in config.FIELDS.items()
+    if n in present and f.default is not dataclasses.MISSING and not isinstance(f.default, tuple)
+  ]
+  return [
+    f.assign(**{n: config.FIELDS[n].default for n in added if n not in f.columns}) for f in frames
+  ]
 
 
 def load_trajectories(paths: Iterable[str | Path]) -> pd.DataFrame | None:

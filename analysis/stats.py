@@ -451,17 +451,30 @@ def comparison_table(
 
 
 def sweep_flags(trials: pd.DataFrame) -> list[str]:
-  """Boolean parameters that vary within a (controller, shape) condition: switches a sweep turns
-  on and off. `sweep_axes` leaves them out (a switch is no x axis), so every table and figure
-  that pools the points of a condition along an axis keeps them apart by these."""
+  """Boolean parameters, and scenario variables of a fixed set of choices (e.g.
+  ``object_floor_support``), that vary within a (controller, shape) condition: switches a sweep
+  turns on and off or between. `sweep_axes` leaves them out (a switch is no x axis), so every
+  table and figure that pools the points of a condition along an axis keeps them apart by
+  these."""
   points = io.point_parameters(trials)
+  choices = _choice_variables()
   return [
     c
     for c in points.columns
-    if pd.api.types.is_bool_dtype(points[c])
+    if (pd.api.types.is_bool_dtype(points[c]) or c in choices)
     and c not in io.POINT_KEYS
+    and c not in CONDITION_KEYS
     and points.groupby(CONDITION_KEYS)[c].nunique().max() > 1
   ]
+
+
+def _choice_variables() -> set[str]:
+  """Scenario variables that take one of a fixed set of values (mjx_swarm.config)."""
+  try:
+    from mjx_swarm import config
+  except ImportError:  # the analysis package also runs without the simulator
+    return set()
+  return {n for n, f in config.FIELDS.items() if f.metadata["choices"] is not None}
 
 
 def sweep_axes(trials: pd.DataFrame) -> list[str]:

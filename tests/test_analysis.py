@@ -593,3 +593,77 @@ def test_axis_labels_carry_units():
   assert figures.axis_label("object_size_m") == "object size (m)"
   assert figures.axis_label("n_robots") == "n robots"
   assert figures.metric_label("path_efficiency") == "path efficiency (%)"
+
+
+def test_a_table_older_than_a_variable_pools_at_its_default(trials, tmp_path):
+  """A trials table written before object_floor_support existed lacks its column; pooled with
+  one that has it, its trials read as the default ("corners"), so a comparison of the two
+  finds one varying parameter with two values, not a missing third condition."""
+  from mjx_swarm import config
+
+  old = write_results(
+    tmp_path / "old", trials.drop(columns="object_floor_support", errors="ignore")
+  )
+  new = write_results(tmp_path / "new", trials.assign(object_floor_support="uniform"))
+  pooled, _ = io.load_results([old, new])
+  assert pooled["object_floor_support"].notna().all()
+  by_source = pooled.groupby("source")["object_floor_support"].unique()
+  assert by_source[str(io.find_table(old))].tolist() == [
+    config.FIELDS["object_floor_support"].default
+  ]
+  assert by_source[str(io.find_table(new))].tolist() == ["uniform"]
+  assert len(io.select(pooled, ["object_floor_support=corners"])) == len(trials)
+  alone, _ = io.load_results([old])
+  assert "object_floor_support" not in alone.columns  # a table alone is read as written
+
+
+def test_a_variable_of_fixed_choices_that_varies_is_a_factor_of_its_own(trials):
+  """Two fault kinds at each fault fraction: the kind is a switch (`stats.sweep_flags`), so
+  the factor effects keep the kinds apart and add the kind's own effect, and curve labels name
+  its value; the shape and the controller stay conditions, not factors."""
+  from analysis import fidelity
+
+  stop = trials.assign(fault_kind="stop")
+  sensing = trials.assign(
+    fault_kind="sensing",
+    point_id=trials.point_id + 100,
+    time_s=np.where(trials.success, 3 * trials.time_s, trials.time_s),
+  )
+  both = pd.concat([stop, sensing], ignore_index=True).assign(source="x")
+  assert "fault_kind" in stats.sweep_flags(both)
+  assert not {"controller", "object_shape"} & set(stats.sweep_flags(both))
+  assert "fault_kind" not in stats.sweep_flags(stop.assign(source="x"))
+  effects = fidelity.factor_effects(both, fidelity.factors(both))
+  kind = effects[(effects.factor == "fault_kind") & (effects.metric == "time_s")]
+  assert set(kind.level) == {"sensing"} and set(kind.baseline) == {"stop"}
+  ok = successes(both)
+  size = effects.baseline[effects.factor == "object_size_m"].iloc[0]  # the other factor's base
+  for (controller, shape), row in kind.set_index(["controller", "shape"]).iterrows():
+    cell = ok[
+      (ok.controller == controller) & (ok.object_shape == shape) & (ok.object_size_m == size)
+    ]
+    mean = cell.groupby("fault_kind").time_s.mean()
+    assert np.isclose(row["diff"], mean["sensing"] - mean["stop"])
+  # The size's effects are taken within the baseline kind, not over both kinds pooled.
+  sizes = effects[(effects.factor == "object_size_m") & (effects.metric == "time_s")]
+  for _, row in sizes.iterrows():
+    cell = ok[(ok.controller == row["controller"]) & (ok.object_shape == row["shape"])]
+    assert row["base_n"] == ((cell.object_size_m == size) & (cell.fault_kind == "stop")).sum()
+  assert figures.switch_label("fault_kind", "sensing") == "fault kind sensing"
+  assert figures.switch_label("chen_approach_avoid", np.True_) == "chen approach avoid on"
+  assert figures.switch_label("chen_approach_avoid", False) == "chen approach avoid off"
+
+
+def test_a_long_figure_title_wraps_inside_the_figure(trials):
+  """`_finish` wraps a title wider than the figure onto more lines, never past its edges."""
+  import matplotlib.pyplot as plt
+
+  fig, ax = plt.subplots(figsize=(7, 5), layout="constrained")
+  ax.plot([0, 1], [0, 1], label="a line")
+  what = "mean and 95% CI over successful trials (success rate: Wilson); no interval " * 3
+  figures._finish(fig, trials, what.strip())
+  fig.canvas.draw()
+  box = fig._suptitle.get_window_extent()
+  assert "\n" in fig._suptitle.get_text()
+  assert box.x0 >= 0 and box.x1 <= fig.bbox.width
+  plt.close(fig)
