@@ -7,6 +7,7 @@ the corners of its base instead (3 rim points for a cylinder), which resists tur
 """
 
 import math
+import pathlib
 
 import mujoco
 import numpy as np
@@ -167,6 +168,10 @@ def test_torque_that_turns_the_object(shape):
     shape, "Table I rectangle"
   )
   assert f"{CORNER_RATIOS[shape]}x ({name})" in quoted
+  readme = " ".join(
+    (pathlib.Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8").split()
+  )
+  assert f"{CORNER_RATIOS[shape]}× ({name})" in readme
 
 
 def test_corners_is_the_default_and_uniform_its_own_compile_group():
