@@ -324,8 +324,9 @@ class Scenario:
     doc="where the object's floor friction acts: 'corners', MuJoCo's convex-plane contact "
     "(up to 4 points of its hull's base: a polygon's corners, 3 points of a cylinder's rim); "
     "'uniform', 24 feet spread over its footprint (scene.floor_support_points), each "
-    "bearing an equal share of its weight, so the floor resists turning as a uniform pressure does "
-    "(mu m g times the footprint's mean distance from the centroid)",
+    "bearing an equal share of its weight, so the torque that starts a turn is a uniform "
+    "pressure's (mu m g times the footprint's mean distance from the centroid; the turn's rate "
+    "is not: README, The model)",
     source="[assumed] corners: the torque that turns the object is 1.3x (circle), 2.1x (Table I "
     "triangle) and 1.9x (Table I rectangle) that under a uniform pressure "
     "(tests/test_floor_support.py); how the real objects press on the floor is not measured",

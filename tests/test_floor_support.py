@@ -174,6 +174,40 @@ def test_torque_that_turns_the_object(shape):
   assert f"{CORNER_RATIOS[shape]}× ({name})" in readme
 
 
+def _spin_up(s, tau: float, seconds: float = 0.5) -> float:
+  """The measured turn rate after ``seconds`` of a pure torque, over the rigid-body Coulomb rate
+  (tau - tau_turn) t / I_zz, tau_turn the measured turning torque."""
+  m, d = _settled(s)
+  obj = m.body("object").id
+  rot = np.zeros(9)
+  mujoco.mju_quat2Mat(rot, m.body_iquat[obj])
+  rot = rot.reshape(3, 3)
+  izz = (rot @ np.diag(m.body_inertia[obj]) @ rot.T)[2, 2]
+  threshold = _turning_torque(s)
+  d.xfrc_applied[obj, 5] = tau
+  for _ in range(round(seconds / s.dt_s)):
+    mujoco.mj_step(m, d)
+  return d.qvel[-1] / ((tau - threshold) * seconds / izz)
+
+
+SPIN_UP = {"corners": (0.91, 0.94), "uniform": (0.29, 0.48)}  # at 1.5 and 2x the turning torque
+
+
+@pytest.mark.parametrize("support", ["corners", "uniform"])
+def test_spin_up_above_the_turning_torque(support):
+  """Above its turning torque the Table I triangle spins up at (tau - tau_turn) / I_zz if the
+  floor's friction is Coulomb's. On its corners it does, to within 10 %; on 24 feet it rocks as
+  it turns (stick-slip near the threshold), and spins up at only the fractions the README
+  quotes. So 'uniform' gets the torque that starts a turn right, and not the turn's rate."""
+  s = _scenario("scalene_triangle", support)
+  threshold = _turning_torque(s)
+  got = [_spin_up(s, k * threshold) for k in (1.5, 2.0)]
+  np.testing.assert_allclose(got, SPIN_UP[support], atol=0.006)
+  readme = " ".join((pathlib.Path(__file__).parents[1] / "README.md").read_text("utf-8").split())
+  pct = " and ".join(f"{100 * x:.0f} %" for x in SPIN_UP[support])
+  assert pct in readme
+
+
 def test_corners_is_the_default_and_uniform_its_own_compile_group():
   s = config.make()
   assert s.object_floor_support == "corners"

@@ -214,6 +214,28 @@ def test_mjx_step_matches_cpu_mujoco(contact):
   assert np.all(np.isfinite(np.asarray(dx.qvel)))
 
 
+@pytest.mark.slow
+def test_mjx_turns_a_uniformly_supported_object_as_the_c_engine_does():
+  """object_floor_support = "uniform": a pure torque twice mu m g r_bar spins the Table I
+  triangle by the same angle in 1 s on MJX's JAX backend (its contact budget counts the 24
+  feet) as on the C engine."""
+  from mujoco import mjx
+  from test_floor_support import _mean_radius, _scenario
+
+  s = _scenario("scalene_triangle", "uniform")
+  m, d = _settled(s)
+  obj = m.body("object").id
+  d.xfrc_applied[obj, 5] = 2.0 * s.object_friction * s.object_mass_kg * 9.81 * _mean_radius(s)
+  mx = mjx.put_model(m)
+  dx = mjx.put_data(m, d)
+  dx = jax.jit(lambda dx: jax.lax.fori_loop(0, 100, lambda _, x: mjx.step(mx, x), dx))(dx)
+  for _ in range(100):
+    mujoco.mj_step(m, d)
+  yaw = [2.0 * math.atan2(q[-1], q[-4]) for q in (np.asarray(dx.qpos), d.qpos)]
+  assert yaw[1] > 1.0  # it turns
+  assert yaw[0] == pytest.approx(yaw[1], rel=0.01)
+
+
 def test_parked_slots_touch_nothing():
   """Padding 20 robots to 100 slots adds no contact: parked slots sit inside the walls."""
   s = config.make(n_robots=20)

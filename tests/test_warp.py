@@ -93,22 +93,23 @@ def test_warp_push_above_threshold_accelerates_at_coulomb_rate():
 
 
 def test_warp_turns_a_uniformly_supported_object_as_the_c_engine_does():
-  """object_floor_support = "uniform" (24 sphere feet on the floor): a pure torque 1.2 times the
-  turning torque mu m g r_bar spins the Table I triangle by the same angle in 1 s on both."""
+  """object_floor_support = "uniform" (24 sphere feet on the floor): a pure torque twice the
+  turning torque mu m g r_bar spins the Table I triangle by the same angle in 1 s on both. (Near
+  the threshold it turns in stick-slip, which is chaotic: tests/test_floor_support.py.)"""
   from test_floor_support import _mean_radius, _scenario
 
   s = _scenario("scalene_triangle", "uniform")
   m, d = _settled(s)
   obj = m.body("object").id
   xfrc = np.zeros((m.nbody, 6))
-  xfrc[obj, 5] = 1.2 * s.object_friction * s.object_mass_kg * 9.81 * _mean_radius(s)
+  xfrc[obj, 5] = 2.0 * s.object_friction * s.object_mass_kg * 9.81 * _mean_radius(s)
   q, _ = _warp_pair(m, d, 100, xfrc)
   d.xfrc_applied[:] = xfrc
   for _ in range(100):
     mujoco.mj_step(m, d)
   yaw = [2.0 * math.atan2(x[-1], x[-4]) for x in (q, d.qpos)]
-  assert yaw[1] > 0.01  # it turns
-  assert yaw[0] == pytest.approx(yaw[1], rel=0.05)
+  assert yaw[1] > 1.0  # it turns
+  assert yaw[0] == pytest.approx(yaw[1], rel=0.01)
 
 
 @pytest.mark.slow
