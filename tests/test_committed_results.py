@@ -1120,11 +1120,17 @@ def _half_factor_study(folder: Path, factor: str, levels: list, baseline: float)
   assert spec["axes"] == {factor: levels}
   trials, text, flat = _study_folder(folder, len(spec["points"]) * len(levels))
   base = pd.read_parquet(HALF / "data" / "trials.parquet")
+  if factor not in base:  # the baseline's table predates the variable: it ran at the default
+    from mjx_swarm import config
+
+    assert config.FIELDS[factor].default == baseline
+    base = base.assign(**{factor: baseline})
   assert set(base[factor]) == {baseline} and set(trials[factor]) == set(levels)
   prov = json.loads((folder / "data" / "provenance.json").read_text())
   both = pd.concat([base, trials], ignore_index=True)
   for (value, shape), cell in both.groupby([factor, "object_shape"]):
-    row = f"| {value:g} | {SHAPE_NAMES[shape]} | " + _result_cells(cell)
+    label = value if isinstance(value, str) else f"{value:g}"
+    row = f"| {label} | {SHAPE_NAMES[shape]} | " + _result_cells(cell)
     assert row in text, row
   fx = pd.read_csv(folder / "factor_effects.csv")
   assert (fx.factor == factor).all() and (fx.baseline == baseline).all()
@@ -1217,3 +1223,79 @@ def test_chen_half_fov_readme_recomputes_from_its_trials_and_effects():
   i = main.index("**`chen2015` avoiding robots, slower**")
   para = main[i : main.index("gives every cell", i)]
   assert f"{per} trials per shape) moves no time and no angular error beyond its CI" in para
+
+
+SUPPORT = ROOT / "analysis" / "results" / "table1_chen_half_support"
+
+
+@pytest.mark.skipif(not (SUPPORT / "README.md").is_file(), reason="no floor-support study")
+def test_chen_half_support_readme_recomputes_from_its_trials_effects_and_comparison():
+  """analysis/results/table1_chen_half_support/: what `_half_factor_study` checks, its uniform/
+  Table I comparison from its trials (every cell and test), and each change, test result and
+  count the README and the main README quote."""
+  trials, flat, fx, prov = _half_factor_study(
+    SUPPORT, "object_floor_support", ["uniform"], "corners"
+  )
+  comp = pd.read_csv(SUPPORT / "uniform" / "comparison.csv")
+  assert len(comp) == 3 * 4
+  _check_comparison(comp, trials)
+  _check_comparison_tests(comp, trials)
+  real = pd.read_csv(REAL, comment="#").set_index("shape")
+  units = {"time_s": (1, " s"), "path_efficiency": (100, " %"), "angular_error_deg": (1, "°")}
+  toward = []
+  for r in fx[fx.metric != "success_rate"].itertuples():
+    scale, unit = units[r.metric]
+    told = (
+      f"{METRIC_NAMES[r.metric]} {scale * r.base_mean:.1f} → {scale * r.level_mean:.1f}{unit} "
+      f"({scale * r.diff:+.1f} [{scale * r.diff_ci_low:+.1f}, {scale * r.diff_ci_high:+.1f}])"
+    )
+    assert told in flat, told
+    if r.significant:
+      target = real.loc[r.shape, METRICS[r.metric][1]]
+      toward.append(abs(r.level_mean - target) < abs(r.base_mean - target))
+  n = len(toward)
+  assert (
+    f"(their CI excludes 0): {n} of the 9; towards the real robots' mean: {sum(toward)}" in flat
+  )
+  assert f"away from it: {n - sum(toward)}" in flat
+  for r in comp.itertuples():
+    if r.metric == "success_rate":
+      told = (
+        f"success {100 * r.sim_mean:.1f} % against {100 * r.real_mean:.1f} % "
+        f"(Fisher p = {r.welch_p:.2g})"
+      )
+    else:
+      scale, unit = units[r.metric]
+      told = (
+        f"{METRIC_NAMES[r.metric]} {scale * r.sim_mean:.1f} against {scale * r.real_mean:.1f}"
+        f"{unit} (p = {r.welch_p:.2g}, {'passes' if r.passes_05 else 'fails'})"
+      )
+    assert told in flat, told
+
+  def cells(table, column):
+    c = table[table.metric != "success_rate"]
+    keys = [(r.shape, r.metric) for r in c.itertuples() if getattr(r, column)]
+    return len(keys), ", ".join(f"{SHAPE_NAMES[s]} {METRIC_NAMES[m]}" for s, m in keys)
+
+  half = pd.read_csv(HALF / "comparison.csv")
+  (n1, w1), (n5, w5) = cells(comp, "within_1sd"), cells(comp, "passes_05")
+  assert f"{n1} of the 9 metric cells are within 1 sd of the real means ({w1})" in flat
+  assert f"{n5} of the 9 pass Welch at α = 0.05 ({w5})" in flat
+  assert f"on the corners {cells(half, 'within_1sd')[0]} and {cells(half, 'passes_05')[0]}." in flat
+  assert comp[comp.metric == "success_rate"].passes_05.all()  # "Every success rate passes"
+  assert "Every success rate passes Fisher's test." in flat
+  fails = comp[(comp.metric != "success_rate") & ~comp.passes_05]
+  assert set(fails["shape"]) == {"circle"} and len(fails) == 3  # "The circle's three still fail"
+  circle = fx.set_index(["shape", "metric"]).loc["circle"]
+  for metric in ("time_s", "angular_error_deg"):  # "move further from the real robots'"
+    target = real.loc["circle", METRICS[metric][1]]
+    r = circle.loc[metric]
+    assert r.significant and abs(r.level_mean - target) > abs(r.base_mean - target)
+  tri = fx.set_index(["shape", "metric"]).loc[("scalene_triangle", "angular_error_deg")]
+  assert f"on the feet it turns {tri.level_mean:.1f}° where it turned {tri.base_mean:.1f}°" in flat
+  main = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+  i = main.index("**How the object rests on the floor**")
+  para = main[i : main.index("the default stays `corners`", i)]
+  assert f"{prov['trials_per_point']:,} trials per shape, {prov['wall_s']:,.0f} s" in para
+  assert f"from {tri.base_mean:.1f}° to {tri.level_mean:.1f}°" in para
+  assert f"{n5} of the 9 metric cells pass Welch's t-test" in para
