@@ -121,8 +121,10 @@ def _with_defaults(frames: list[pd.DataFrame]) -> list[pd.DataFrame]:
   """Tables written before a scenario variable existed lack its column, and their trials ran at
   its default: where another table has the column, theirs gets the default (not a missing value
   that would read as a condition of its own)."""
-  from mjx_swarm import config
-
+  try:
+    from mjx_swarm import config
+  except ImportError:  # the analysis package also runs without the simulator
+    return frames
   present = set().union(*(f.columns for f in frames))
   added = [
     n
