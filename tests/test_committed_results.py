@@ -1189,19 +1189,17 @@ def test_chen_half_friction_readme_recomputes_from_its_trials_and_effects():
   assert f"short ({tri.level_mean:.1f}° at 0.6)" in para
 
 
-FOV = ROOT / "analysis" / "results" / "table1_chen_half_fov"
+EFFECT_UNITS = {"time_s": (1, " s"), "path_efficiency": (100, " %"), "angular_error_deg": (1, "°")}
 
 
-def test_chen_half_fov_readme_recomputes_from_its_trials_and_effects():
-  """analysis/results/table1_chen_half_fov/: what `_half_factor_study` checks, and each change
-  and count the README quotes."""
-  _, flat, fx, prov = _half_factor_study(FOV, "camera_fov_deg", [48.0], 56.0)
-  per = prov["trials_per_point"]
+def _check_effect_lines(fx: pd.DataFrame, flat: str) -> list[bool]:
+  """Every metric change of a factor_effects.csv as its README quotes it ("time 204.4 → 180.7 s
+  (-23.7 [-27.8, -19.5])"); returns, for each significant change, whether it moves the mean
+  towards the real robots'."""
   real = pd.read_csv(REAL, comment="#").set_index("shape")
-  units = {"time_s": (1, " s"), "path_efficiency": (100, " %"), "angular_error_deg": (1, "°")}
   toward = []
   for r in fx[fx.metric != "success_rate"].itertuples():
-    scale, unit = units[r.metric]
+    scale, unit = EFFECT_UNITS[r.metric]
     told = (
       f"{METRIC_NAMES[r.metric]} {scale * r.base_mean:.1f} → {scale * r.level_mean:.1f}{unit} "
       f"({scale * r.diff:+.1f} [{scale * r.diff_ci_low:+.1f}, {scale * r.diff_ci_high:+.1f}])"
@@ -1210,8 +1208,20 @@ def test_chen_half_fov_readme_recomputes_from_its_trials_and_effects():
     if r.significant:
       target = real.loc[r.shape, METRICS[r.metric][1]]
       toward.append(abs(r.level_mean - target) < abs(r.base_mean - target))
-    if r.metric != "path_efficiency":  # "no time, and no angular error, moves"
-      assert not r.significant, r
+  return toward
+
+
+FOV = ROOT / "analysis" / "results" / "table1_chen_half_fov"
+
+
+def test_chen_half_fov_readme_recomputes_from_its_trials_and_effects():
+  """analysis/results/table1_chen_half_fov/: what `_half_factor_study` checks, and each change
+  and count the README quotes."""
+  _, flat, fx, prov = _half_factor_study(FOV, "camera_fov_deg", [48.0], 56.0)
+  per = prov["trials_per_point"]
+  toward = _check_effect_lines(fx, flat)
+  for r in fx[~fx.metric.isin(["success_rate", "path_efficiency"])].itertuples():
+    assert not r.significant, r  # "no time, and no angular error, moves"
   n = len(toward)
   assert (
     f"(their CI excludes 0): {n} of the 9; towards the real robots' mean: {sum(toward)}" in flat
@@ -1241,18 +1251,8 @@ def test_chen_half_support_readme_recomputes_from_its_trials_effects_and_compari
   _check_comparison(comp, trials)
   _check_comparison_tests(comp, trials)
   real = pd.read_csv(REAL, comment="#").set_index("shape")
-  units = {"time_s": (1, " s"), "path_efficiency": (100, " %"), "angular_error_deg": (1, "°")}
-  toward = []
-  for r in fx[fx.metric != "success_rate"].itertuples():
-    scale, unit = units[r.metric]
-    told = (
-      f"{METRIC_NAMES[r.metric]} {scale * r.base_mean:.1f} → {scale * r.level_mean:.1f}{unit} "
-      f"({scale * r.diff:+.1f} [{scale * r.diff_ci_low:+.1f}, {scale * r.diff_ci_high:+.1f}])"
-    )
-    assert told in flat, told
-    if r.significant:
-      target = real.loc[r.shape, METRICS[r.metric][1]]
-      toward.append(abs(r.level_mean - target) < abs(r.base_mean - target))
+  units = EFFECT_UNITS
+  toward = _check_effect_lines(fx, flat)
   n = len(toward)
   assert (
     f"(their CI excludes 0): {n} of the 9; towards the real robots' mean: {sum(toward)}" in flat
