@@ -968,5 +968,11 @@ CONTACT_BUDGET_MARGIN = 8  # contacts beyond two per robot slot (floor, walls), 
 def contact_budget(s: Scenario, n_slots: int) -> int:
   """How many contacts MJX passes to its solver per step (the closest ones): the model's
   ``max_contact_points`` (``scene.build_xml``) and ``params.Static.contact_budget``."""
-  feet = FLOOR_FEET if s.object_floor_support == "uniform" else 0
-  return s.mjx_contacts or 2 * n_slots + CONTACT_BUDGET_MARGIN + 4 * len(s.obstacles) + feet
+  return s.mjx_contacts or 2 * n_slots + CONTACT_BUDGET_MARGIN + 4 * len(s.obstacles) + floor_feet(
+    s
+  )
+
+
+def floor_feet(s: Scenario) -> int:
+  """The object's floor contacts beyond MuJoCo's convex-plane ones: its feet, if it has any."""
+  return FLOOR_FEET if s.object_floor_support == "uniform" else 0

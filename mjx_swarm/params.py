@@ -145,7 +145,7 @@ def static_of(s: config.Scenario, n_slots: int) -> Static:
     robot_collisions=s.robot_collisions,
     contact_budget=config.contact_budget(s, n_slots),
     n_obstacles=len(s.obstacles),
-    floor_feet=config.FLOOR_FEET if s.object_floor_support == "uniform" else 0,
+    floor_feet=config.floor_feet(s),
     n_obstacle_verts=max((len(o) for o in s.obstacles), default=0),
     n_waypoints=len(s.goal_waypoints or ()),
     faults=s.faults,

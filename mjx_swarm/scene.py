@@ -104,22 +104,20 @@ def initial_qpos(s: config.Scenario, n_slots: int, rng: np.random.Generator) -> 
   return np.concatenate([robots.reshape(-1), obj])
 
 
-FLOOR_FEET = config.FLOOR_FEET
 FOOT_RADIUS_M = 0.004  # their spheres, each inside the footprint by at least this much
 
 
 def floor_support_points(s: config.Scenario) -> np.ndarray:
-  """(FLOOR_FEET, 2) points [m] of the object's body frame on which a ``uniform`` floor support
-  rests: the centres of a centroidal Voronoi tessellation of the footprint (inset by the foot
-  radius; k-means of a fine grid over it, from evenly spaced grid nodes), moved so that their
-  mean is the centre of mass. Each point stands for about 1/FLOOR_FEET of the area, and equal
-  contacts under a level rigid body bear equal loads, so the floor's friction is spread over the
-  footprint as a uniform pressure's is."""
+  """(config.FLOOR_FEET, 2) points [m] of the object's body frame on which a ``uniform`` floor
+  support rests: the centres of a centroidal Voronoi tessellation of the footprint (inset by the
+  foot radius; k-means of a fine grid over it, from evenly spaced grid nodes), moved so that
+  their mean is the centre of mass. Each point stands for about 1/FLOOR_FEET of the area, and
+  equal contacts under a level rigid body bear equal loads, so the floor's friction is spread
+  over the footprint as a uniform pressure's is."""
   from scipy.cluster.vq import kmeans2
 
   if s.object_shape == "circle":
-    a = np.linspace(0.0, 2.0 * np.pi, 64, endpoint=False)
-    poly = s.object_radius_m * np.stack([np.cos(a), np.sin(a)], 1)
+    poly = s.object_radius_m * shapes._regular(64, 0.0)
   else:
     poly = np.asarray(
       shapes.object_polygon(s.object_shape, s.object_size_m, s.object_aspect, s.shape_vertices)
@@ -130,7 +128,7 @@ def floor_support_points(s: config.Scenario) -> np.ndarray:
   xs, ys = (np.arange(a + 0.5 * h, b, h) for a, b in zip(lo, hi, strict=True))
   grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
   grid = grid[_inside(inset, grid)]
-  start = grid[np.linspace(0, len(grid) - 1, FLOOR_FEET).round().astype(int)]
+  start = grid[np.linspace(0, len(grid) - 1, config.FLOOR_FEET).round().astype(int)]
   pts, _ = kmeans2(grid, start, iter=100, minit="matrix")
   return pts - pts.mean(0)
 
