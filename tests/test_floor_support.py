@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 import pytest
 from matplotlib.path import Path
+from test_physics import _settled
 
 from mjx_swarm import config, scene, shapes
 
@@ -65,15 +66,6 @@ def _mean_radius(s) -> float:
   return float(np.hypot(*(g - g.mean(0)).T).mean())
 
 
-def _settled(s):
-  m = scene.build_model(s, 1)
-  d = mujoco.MjData(m)
-  d.qpos[:] = scene.initial_qpos(s, 1, np.random.default_rng(0))
-  for _ in range(100):
-    mujoco.mj_step(m, d)
-  return m, d
-
-
 def _turns(m, d0, tau: float) -> bool:
   """Whether a pure torque tau about z turns the settled object by over 1 mrad in 2 s."""
   obj = m.body("object").id
@@ -89,7 +81,7 @@ def _turns(m, d0, tau: float) -> bool:
 
 def _turning_torque(s) -> float:
   """The smallest pure torque that turns the object, by bisection to 0.1 %."""
-  m, d = _settled(s)
+  m, d = _settled(s, steps=100)
   lo, hi = 0.0, 2.0 * s.object_friction * s.object_mass_kg * G * s.object_radius_m
   assert _turns(m, d, hi)
   while hi - lo > 1e-3 * hi:
@@ -125,7 +117,7 @@ def test_uniform_support_bears_equal_loads_and_keeps_coulomb_sliding(shape):
   """Each of the FLOOR_FEET contacts bears m g / FLOOR_FEET, so a push below mu m g moves
   nothing and one above it accelerates the object at (F - mu m g) / m, as with the corners."""
   s = _scenario(shape, "uniform")
-  m, d = _settled(s)
+  m, d = _settled(s, steps=100)
   loads = []
   f6 = np.zeros(6)
   for i in range(d.ncon):
@@ -177,7 +169,7 @@ def test_torque_that_turns_the_object(shape):
 def _spin_up(s, tau: float, seconds: float = 0.5) -> float:
   """The measured turn rate after ``seconds`` of a pure torque, over the rigid-body Coulomb rate
   (tau - tau_turn) t / I_zz, tau_turn the measured turning torque."""
-  m, d = _settled(s)
+  m, d = _settled(s, steps=100)
   obj = m.body("object").id
   rot = np.zeros(9)
   mujoco.mju_quat2Mat(rot, m.body_iquat[obj])

@@ -17,11 +17,11 @@ MOVED_M = 0.005  # an object "moves" if a steady push carries it more than 5 mm 
 PUSH_S = 2.0  # ... within 2 s
 
 
-def _settled(s, n_slots=1):
+def _settled(s, n_slots=1, steps=50):
   m = scene.build_model(s, n_slots)
   d = mujoco.MjData(m)
   d.qpos[:] = scene.initial_qpos(s, n_slots, np.random.default_rng(0))
-  for _ in range(50):
+  for _ in range(steps):
     mujoco.mj_step(m, d)
   return m, d
 
