@@ -1,5 +1,6 @@
 """Rollout: determinism, vmap against a loop, a trial alone against a batch, end to end."""
 
+import jax
 import numpy as np
 import pandas as pd
 import pytest
@@ -30,6 +31,37 @@ def test_trial_alone_equals_trial_in_batch(tiny):
   for i in (0, 3):
     alone = _table([tiny], [seeds[i]])
     pd.testing.assert_frame_equal(alone, batch.iloc[[i]].reset_index(drop=True))
+
+
+def test_mujoco_controls_do_not_depend_on_the_pool_size():
+  """XLA's CPU compiler fuses by array size, and an FMA rounds once where a multiply and an add
+  round twice: a controller compiled for 128 arenas gave an arena of this scenario controls
+  different in the last bits from one compiled for 16, from step 32 on (measured), and a trial's
+  outcome depended on the size of its pool. The C engine runs the controller in blocks of the
+  same size, so 4 arenas of 20 chen2015 robots at a triangle, copied into the 128 slots of a
+  larger stepper, get bit-identical controls at every other step of the first 60."""
+  s = config.make(
+    n_robots=20,
+    controller="chen2015",
+    object_shape="scalene_triangle",
+    object_size_m=0.8544,
+    object_density_kg_m2=3.2,
+    object_height_m=0.14,
+  )
+  n, big = 4, 128
+  seeds = [rollout.trial_seed(0, 0, t) for t in range(n)]
+  small = rollout.MujocoStepper(rollout.prepare([s] * n, seeds))
+  large = rollout.MujocoStepper(rollout.prepare([s] * big, [seeds[i % n] for i in range(big)]))
+  tile = np.arange(big) % n
+  for k in range(60):
+    small.advance()
+    if k % 2:
+      continue
+    large.qpos[:], large.qvel[:] = small.qpos[tile], small.qvel[tile]
+    large._carry = jax.tree_util.tree_map(lambda x: x[np.arange(len(large._pad)) % n], small.carry)
+    u_small, u_large = small._control()[0][:n], large._control()[0][:big]
+    np.testing.assert_array_equal(u_large, u_small[tile], err_msg=f"control step {k}")
+  assert np.abs(u_small).max() > 0  # the robots are driving
 
 
 def _mjx_states(scenarios, seeds, n_steps):

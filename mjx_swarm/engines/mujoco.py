@@ -37,10 +37,14 @@ class MujocoStepper:
 
   ``run`` uses it to go to the end; the live UI uses it to advance a few steps per frame.
 
-  The JAX controller runs on the batch padded to a multiple of ``LANES`` arenas (copies of the
-  first): XLA's CPU kernels evaluate transcendental functions in SIMD lanes and the leftover
-  elements by another code path, whose last-bit differences would make a trial depend on the
-  size of its batch. Padded, every arena takes the SIMD path, so a replayed trial is identical.
+  The JAX controller runs on blocks of ``LANES`` arenas, every block by the same compiled
+  program, and the batch is padded to whole blocks with copies of its first arena. XLA's CPU
+  compiler chooses its fusions by array size, and a multiply and an add fused into one kernel
+  become one rounding (an FMA) instead of two: a controller compiled for 112 arenas gives an
+  arena different last bits than one compiled for 96 (measured), and a trial's outcome would
+  depend on the size of its pool. Within a block, padding also keeps every arena on the SIMD
+  path of the kernels rather than their scalar tail. So a trial gives the same row alone
+  (``replay``) as in a pool of any size.
   """
 
   LANES = 16
@@ -58,13 +62,6 @@ class MujocoStepper:
     self.qvel[:] = 0.0
     self.n = n
     self._pad = np.concatenate([np.arange(n), np.zeros((-n) % self.LANES, int)])
-    padded = dataclasses.replace(
-      prep,
-      params=jax.tree_util.tree_map(lambda x: np.asarray(x)[self._pad], prep.params),
-      keys=prep.keys[self._pad],
-      qpos0=prep.qpos0[self._pad],
-    )
-    self.params = params_lib.to_device(padded.params)
     # What refill needs of each slot's trial: its params, raw key, start pose and model.
     self._host = dict(
       params=jax.tree_util.tree_map(np.array, prep.params),
@@ -74,20 +71,48 @@ class MujocoStepper:
     )
     static = self.static
     self._step = jax.jit(jax.vmap(lambda p, c, q, v: control_step(p, static, c, q, v)))
+    self._init = jax.jit(jax.vmap(lambda k, q, p: step.one_carry(static, k, q, p)))
     self._fresh = jax.jit(
-      lambda carry, keys, qpos, p, mask: jax.tree_util.tree_map(
-        lambda new, old: step.select(mask, new, old),
-        jax.vmap(lambda k, q, pp: step.one_carry(static, k, q, pp))(keys, qpos, p),
-        carry,
+      lambda carry, new, mask: jax.tree_util.tree_map(
+        lambda a, b: step.select(mask, a, b), new, carry
       )
     )
     self._frame = jax.jit(jax.vmap(lambda c, q: record_frame(static, c, q)))
-    self._carry = batch.init_carry(padded, static)
+    self._pblocks = self._split(self.params)
+    self._cblocks = [self._init(*self._start(b), p) for b, p in enumerate(self._pblocks)]
     self._unstable = self._unstable_counts()
     tc = time.perf_counter()
     self._control()  # compiles; the carry it returns is discarded
     self.compile_s = time.perf_counter() - tc
     self.n_steps = 0
+
+  @property
+  def params(self) -> params_lib.Params:
+    """Every slot's params, padded to whole blocks (numpy)."""
+    return jax.tree_util.tree_map(lambda x: x[self._pad], self._host["params"])
+
+  @property
+  def _carry(self) -> step.Carry:
+    """The controller carry of every slot, padded to whole blocks (numpy)."""
+    return _join(self._cblocks)
+
+  @_carry.setter
+  def _carry(self, carry: step.Carry) -> None:
+    self._cblocks = self._split(carry)
+
+  def _split(self, tree) -> list:
+    """A padded tree as its blocks, on the device."""
+    lanes = self.LANES
+    return [
+      jax.tree_util.tree_map(lambda x, i=i: jnp.asarray(x[i : i + lanes]), tree)
+      for i in range(0, len(self._pad), lanes)
+    ]
+
+  def _start(self, b: int):
+    """Raw keys and start poses (float32) of block ``b``'s trials."""
+    rows = self._pad[b * self.LANES : (b + 1) * self.LANES]
+    h = self._host
+    return jnp.asarray(h["keys"][rows]), jnp.asarray(h["qpos0"][rows], jnp.float32)
 
   def refill(self, slots: np.ndarray, source: batch.Prepared, ids: np.ndarray) -> None:
     """Slots ``slots`` start trials ``ids`` of ``source`` (a batch of the same models and
@@ -107,15 +132,12 @@ class MujocoStepper:
       self.batch.set_models([self.prep.models[i] for i in h["model"]])
     self.qpos[slots] = h["qpos0"][slots]
     self.qvel[slots] = 0.0
-    pad = self._pad
-    self.params = params_lib.to_device(jax.tree_util.tree_map(lambda x: x[pad], h["params"]))
-    self._carry = self._fresh(
-      self._carry,
-      jnp.asarray(h["keys"][pad]),
-      jnp.asarray(h["qpos0"][pad], jnp.float32),
-      self.params,
-      jnp.asarray(np.isin(pad, slots)),
-    )
+    mask = np.isin(self._pad, slots).reshape(-1, self.LANES)
+    params = self._split(self.params)
+    for b in np.flatnonzero(mask.any(axis=1)):
+      self._pblocks[b] = params[b]
+      fresh = self._init(*self._start(b), params[b])
+      self._cblocks[b] = self._fresh(self._cblocks[b], fresh, jnp.asarray(mask[b]))
 
   STATE_FIELDS = pool.STATE_FIELDS  # what a checkpoint holds of the engine
 
@@ -163,9 +185,14 @@ class MujocoStepper:
     self.qpos[bad] = np.nan
 
   def _control(self):
-    q = jnp.asarray(self.qpos[self._pad], jnp.float32)
-    v = jnp.asarray(self.qvel[self._pad], jnp.float32)
-    return self._step(self.params, self._carry, q, v)
+    """The controller on every block: (ctrl of every padded slot, the blocks' new carries)."""
+    q = self.qpos[self._pad].astype(np.float32)
+    v = self.qvel[self._pad].astype(np.float32)
+    lanes, out = self.LANES, []
+    for b, (p, c) in enumerate(zip(self._pblocks, self._cblocks, strict=True)):
+      rows = slice(b * lanes, (b + 1) * lanes)
+      out.append(self._step(p, c, q[rows], v[rows]))
+    return np.concatenate([np.asarray(u) for u, _ in out]), [c for _, c in out]
 
   @property
   def carry(self) -> step.Carry:
@@ -174,23 +201,26 @@ class MujocoStepper:
 
   @property
   def done(self) -> np.ndarray:
-    return np.asarray(self._carry.m.done)[: self.n]  # one transfer, no per-leaf slicing
+    return np.concatenate([np.asarray(c.m.done) for c in self._cblocks])[: self.n]
 
   def frame(self) -> dict[str, np.ndarray]:
     """The current state of every arena, as ``record_frame`` gives it."""
-    return jax.tree_util.tree_map(np.asarray, self._frame(self.carry, jnp.asarray(self.qpos)))
+    q = self.qpos[self._pad].astype(np.float32)
+    lanes = self.LANES
+    frames = [self._frame(c, q[b * lanes : (b + 1) * lanes]) for b, c in enumerate(self._cblocks)]
+    return jax.tree_util.tree_map(lambda x: x[: self.n], _join(frames))
 
   def advance(self) -> bool:
     """One control step of every live arena. Returns whether every arena has finished."""
-    u, self._carry = self._control()
+    u, self._cblocks = self._control()
     done = self.done
     if done.all():
       return True
-    self.ctrl[:] = np.asarray(u)[: self.n]
+    self.ctrl[:] = u[: self.n]
     live = np.flatnonzero(~done)
     if self.static.faults:  # stopped robots are held after every substep
       cs = self.carry.cs
-      mask = np.asarray(jax.vmap(faults.stopped)(self.params, self._carry.cs))[: self.n]
+      mask = np.asarray(jax.vmap(faults.stopped)(self._host["params"], cs))
       pose = np.asarray(cs.fail_pose)
       for _ in range(self.static.substeps):
         self._substeps(live, 1)
@@ -218,6 +248,11 @@ def run(prep: batch.Prepared, *, record_every, progress) -> batch.Result:
   if progress:
     progress(n, n)
   return batch.finish(prep, st.carry, frames, st.compile_s, st.t0, "mujoco")
+
+
+def _join(blocks: list):
+  """Blocks of a tree as one tree (numpy), in block order."""
+  return jax.tree_util.tree_map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *blocks)
 
 
 REFILL_EVERY = 10  # mujoco pool: control steps between refills
@@ -261,7 +296,8 @@ def run_pool(
   frames = []
 
   def metrics_of(idx):
-    return batch.take(jax.tree_util.tree_map(np.asarray, (st._carry.m, st._carry.overflow)), idx)
+    c = st._carry
+    return batch.take((c.m, c.overflow), idx)
 
   def recorded():
     return {k: v[:n_rec] for k, v in st.frame().items()}

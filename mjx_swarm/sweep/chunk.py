@@ -194,9 +194,12 @@ def _group_models(sweep: Sweep, group: Group) -> dict:
 def replay(sweep: Sweep, point_id: int, trial: int, *, backend: str | None = None) -> pd.Series:
   """Runs one trial of a sweep alone (same seed, same n_slots) and returns its row.
 
-  On mjx the trial runs as the sweep ran it: with its group's model stack (one in_axes tree) in a
-  batch of max(2, devices) arenas, padded with copies. A batch of one arena compiles to a
-  different program whose rounding differs (measured on CPU: path_length_m 7e-11 m vs 0).
+  On the C engine the controller runs in blocks of a fixed size whatever the pool's
+  (``MujocoStepper``), so the trial alone gives the row its pool gave. On mjx the trial runs as
+  the sweep ran it: with its group's model stack (one in_axes tree) in a batch of
+  max(2, devices) arenas, padded with copies. A batch of one arena compiles to a different
+  program whose rounding differs (measured on CPU: path_length_m 7e-11 m vs 0); a batch of
+  thousands, as a GPU sweep runs, may too (not measured).
   """
   sweep.point(point_id)
   if isinstance(trial, bool) or not isinstance(trial, int) or not 0 <= trial < sweep.trials:
