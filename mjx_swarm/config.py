@@ -240,8 +240,8 @@ class Scenario:
     0.0,
     1.0,
     "chen2015: forward speed while searching, a fraction of the top speed",
-    "[assumed] full speed; 0.85 is the supplementary's S1 as quoted to this "
-    "project (the page was not retrieved), opt-in",
+    "[assumed] full speed; [chen15 supp] S1 'search object' has nS = 0.85 (or -0.5) "
+    "beside proximity-sensor weights (analysis/reference/chen2015_supp_weights.csv), opt-in",
   )
   chen_approach_speed: float = _var(
     1.0,
@@ -249,16 +249,18 @@ class Scenario:
     0.0,
     1.0,
     "chen2015: forward speed while moving to the object, a fraction of the top speed",
-    "[assumed] full speed; 0.8 is the supplementary's S2 as quoted to this "
-    "project (the page was not retrieved), opt-in",
+    "[assumed] full speed; [chen15 supp] S2 'move to object' has nS = 0.8 beside "
+    "proximity-sensor weights (analysis/reference/chen2015_supp_weights.csv), opt-in",
   )
   chen_approach_avoid: bool = _var(
     False,
     "",
     doc="chen2015: a robot moving to the object turns away from a robot, wall or "
     "obstacle its proximity sensor reads ahead (off: it drives straight at the object)",
-    source="[assumed] off; on is the supplementary's 'S2. Move to object (avoiding robots and "
-    "obstacles)' as quoted to this project (the page was not retrieved), opt-in. With all four "
+    source="[assumed] off; on: a stand-in for [chen15 supp] 'S2. Move to object (avoiding robots "
+    "and obstacles)', whose weights on the 8 proximity sensors "
+    "(analysis/reference/chen2015_supp_weights.csv) this switch does not use, opt-in. "
+    "With all four "
     "chen opt-ins on (C engine, 16 trials, 20 robots, 600 s, median time): circle 14/16, "
     "154 s -> 15/16, 321 s (real e-pucks: 220 s); rectangle 16/16, 53 s -> 3/16, 480 s",
   )

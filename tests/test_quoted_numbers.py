@@ -1037,3 +1037,25 @@ def test_readme_variables_table_list_ranges_are_the_validation_limits():
       f"| `goal_waypoints` | None | m | 1..{config.MAX_WAYPOINTS} points |",
     ],
   )
+
+
+def test_chen_speed_sources_quote_the_supplementary_weights_file():
+  """The speeds that config's chen_search_speed / chen_approach_speed sources quote are the nS
+  rows of analysis/reference/chen2015_supp_weights.csv (the supplementary page's S1 and S2),
+  and that file gives each state's four sensor rows with a weight for each of ps0..ps7."""
+  from mjx_swarm import config
+
+  w = pd.read_csv(ROOT / "analysis/reference/chen2015_supp_weights.csv", comment="#")
+  described = {d["name"]: d for d in config.describe()}
+  ns = w[w["row"] == "nS"].set_index("state")["value"]
+  for name, state in (("chen_search_speed", "S1"), ("chen_approach_speed", "S2")):
+    quoted = re.search(r"nS = ([-\d.]+)", described[name]["source"])[1]
+    assert float(quoted) == float(str(ns[state]).split()[0]), name
+  sensors = [f"ps{i}" for i in range(8)]
+  for state in ("S1", "S2"):
+    rows = w[(w["state"] == state) & w["row"].isin(["SR", "SA", "DR", "DA"])]
+    assert len(rows) == 4 and rows[sensors].notna().all().all(), state
+  # Mirror symmetry of an avoider: a direction weight on a right sensor is minus its left twin's
+  # in S2 (ps0..ps3 against ps7..ps4), as a robot turning away from either side would have.
+  s2 = w[(w["state"] == "S2") & (w["row"] == "DA")][sensors].to_numpy(float)[0]
+  np.testing.assert_array_equal(s2[:4], -s2[::-1][:4])
