@@ -885,47 +885,66 @@ SCALE = ROOT / "analysis" / "results" / "scalability"
 @pytest.mark.skipif(not (SCALE / "data" / "trials.parquet").is_file(), reason="no scalability")
 def test_scalability_readme_recomputes_from_its_trials():
   """analysis/results/scalability/: the trials per point and the points run (every count but
-  200), each row of its table (successes, mean time, and the robots that must push at once),
-  and the optima its reading quotes from `scalability_optimum.csv` (written by `figures`)."""
+  chen2015's 200), each row of its table (successes, mean time, and the robots that must push
+  at once), and the optima its reading quotes from `scalability_optimum.csv` (written by
+  `figures`)."""
+  import json
   import math
 
   from mjx_swarm import config
 
-  trials, text, flat = _study_folder(SCALE, 24)
-  assert sorted(trials.n_robots.unique()) == [10, 25, 50, 100]
+  trials, text, flat = _study_folder(SCALE, 27)
+  counts = [10, 25, 50, 100, 200]
+  assert sorted(trials.n_robots.unique()) == counts
+  assert 200 not in set(trials[trials.controller == "chen2015"].n_robots)
   s = config.Scenario()
   for c in ("seed", "chen2015"):
     for size, a in trials[trials.controller == c].groupby("object_size_m"):
       mass = a.object_mass_kg.iloc[0]
       need = math.ceil(s.object_friction * mass * 9.81 / s.robot_push_force_n)
       cells = []
-      for _, b in a.groupby("n_robots"):
+      for n in counts:
+        b = a[a.n_robots == n]
         ok = b[b.status == "success"]
-        cells.append(f"{len(ok)} / {len(b)}" + (f" ({ok.time_s.mean():.0f} s)" if len(ok) else ""))
+        cell = f"{len(ok)} / {len(b)}" + (f" ({ok.time_s.mean():.0f} s)" if len(ok) else "")
+        cells.append(cell if len(b) else "not run")
       row = f"| {c} | {size:g}, {mass:.3g} | {need} | " + " | ".join(cells) + " |"
       assert row in text, row
   opt = pd.read_csv(SCALE / "scalability_optimum.csv").set_index(["controller", "object_size_m"])
   seed, chen = opt.loc[("seed", 0.4)], opt.loc[("chen2015", 0.4)]
-  assert seed.n_robots == 100 and seed.at_edge and chen.n_robots == 50 and not chen.at_edge
+  assert seed.n_robots == 200 and seed.at_edge and chen.n_robots == 50 and not chen.at_edge
   assert (
-    f"`seed` is fastest at 100 robots ({seed.time_s_mean:.0f} s, 95 % CI "
+    f"`seed` is fastest at 200 robots ({seed.time_s_mean:.0f} s, 95 % CI "
     f"{seed.time_s_ci_low:.0f}–{seed.time_s_ci_high:.0f} s over {seed.time_s_n} successes)" in flat
   )
   assert (
     f"`chen2015` is fastest at 50 ({chen.time_s_mean:.0f} s, "
     f"{chen.time_s_ci_low:.0f}–{chen.time_s_ci_high:.0f} s)" in flat
   )
+  mid = opt.loc[("seed", 0.8)]
+  assert mid.n_robots == 100 and not mid.at_edge
+  assert (
+    f"`seed` is fastest at 100 robots ({mid.time_s_mean:.0f} s, "
+    f"{mid.time_s_ci_low:.0f}–{mid.time_s_ci_high:.0f} s)" in flat
+  )
   won = trials[trials.status == "success"].groupby(["controller", "object_size_m"]).size()
-  assert f"`chen2015` in {won['chen2015', 0.8]} of its 20 trials" in flat
+  assert f"`chen2015` moves it in {won['chen2015', 0.8]} of its 20 trials" in flat
   assert ("seed", 1.6) not in won.index and ("chen2015", 1.6) not in won.index
+  big = trials[(trials.controller == "seed") & (trials.n_robots == 200)]
+  assert (big[big.object_size_m == 0.8].status == "success").all()
+  prov = json.loads((SCALE / "data" / "provenance.json").read_text())
+  for sess in prov["sessions"]:
+    assert f"in {sess['wall_s']:.0f} s" in flat, sess["started"]
+  assert prov["wall_s"] == pytest.approx(sum(x["wall_s"] for x in prov["sessions"]))
   main = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
   per = int(trials.groupby("point_id").size().iloc[0])
-  said = f"without its 200-robot points ({len(trials)} trials)"
+  said = f"without `chen2015`'s 200-robot points ({len(trials)} trials)"
   assert f"{per} of its 1,000 trials per point so far, {said}" in main
   assert (
-    "goes fastest with 100 robots for `seed`, the largest count run, and with 50 for `chen2015`"
+    "goes fastest with 200 robots for `seed`, the largest count run, and with 50 for `chen2015`"
     in main
-  )  # noqa: E501
+  )
+  assert "moves in every `seed` trial at 200 robots" in main
 
 
 SLOW = ROOT / "analysis" / "results" / "table1_chen_slow"
