@@ -78,18 +78,14 @@ class MujocoStepper:
       )
     )
     self._frame = jax.jit(jax.vmap(lambda c, q: record_frame(static, c, q)))
-    self._pblocks = self._split(self.params)
+    n_blocks = len(self._pad) // self.LANES
+    self._pblocks = [self._params(b) for b in range(n_blocks)]
     self._cblocks = [self._init(*self._start(b), p) for b, p in enumerate(self._pblocks)]
     self._unstable = self._unstable_counts()
     tc = time.perf_counter()
     self._control()  # compiles; the carry it returns is discarded
     self.compile_s = time.perf_counter() - tc
     self.n_steps = 0
-
-  @property
-  def params(self) -> params_lib.Params:
-    """Every slot's params, padded to whole blocks (numpy)."""
-    return jax.tree_util.tree_map(lambda x: x[self._pad], self._host["params"])
 
   @property
   def _carry(self) -> step.Carry:
@@ -108,10 +104,17 @@ class MujocoStepper:
       for i in range(0, len(self._pad), lanes)
     ]
 
+  def _rows(self, b: int) -> np.ndarray:
+    """The slot of each lane of block ``b`` (padding lanes repeat the first slot)."""
+    return self._pad[b * self.LANES : (b + 1) * self.LANES]
+
+  def _params(self, b: int) -> params_lib.Params:
+    """Block ``b``'s params, on the device."""
+    return jax.tree_util.tree_map(lambda x: jnp.asarray(x[self._rows(b)]), self._host["params"])
+
   def _start(self, b: int):
     """Raw keys and start poses (float32) of block ``b``'s trials."""
-    rows = self._pad[b * self.LANES : (b + 1) * self.LANES]
-    h = self._host
+    rows, h = self._rows(b), self._host
     return jnp.asarray(h["keys"][rows]), jnp.asarray(h["qpos0"][rows], jnp.float32)
 
   def refill(self, slots: np.ndarray, source: batch.Prepared, ids: np.ndarray) -> None:
@@ -133,10 +136,9 @@ class MujocoStepper:
     self.qpos[slots] = h["qpos0"][slots]
     self.qvel[slots] = 0.0
     mask = np.isin(self._pad, slots).reshape(-1, self.LANES)
-    params = self._split(self.params)
     for b in np.flatnonzero(mask.any(axis=1)):
-      self._pblocks[b] = params[b]
-      fresh = self._init(*self._start(b), params[b])
+      self._pblocks[b] = self._params(b)
+      fresh = self._init(*self._start(b), self._pblocks[b])
       self._cblocks[b] = self._fresh(self._cblocks[b], fresh, jnp.asarray(mask[b]))
 
   STATE_FIELDS = pool.STATE_FIELDS  # what a checkpoint holds of the engine
@@ -161,11 +163,11 @@ class MujocoStepper:
     pos = [np.flatnonzero(self._pad == k) for k in slots]  # a slot and its padding copies
     rows = np.concatenate(pos)
     src = np.concatenate([np.full(len(q), i) for i, q in enumerate(pos)])
-    carry = jax.tree_util.tree_map(np.array, self._carry)
+    carry = self._carry  # a fresh numpy copy
     jax.tree_util.tree_map(
       lambda dst, v: dst.__setitem__(rows, np.asarray(v)[src]), carry, saved["carry"]
     )
-    self._carry = jax.tree_util.tree_map(jnp.asarray, carry)
+    self._carry = carry
 
   def _unstable_counts(self) -> np.ndarray:
     """(n,) how often MuJoCo has flagged each arena's state as unstable (``UNSTABLE``)."""
@@ -186,12 +188,11 @@ class MujocoStepper:
 
   def _control(self):
     """The controller on every block: (ctrl of every padded slot, the blocks' new carries)."""
-    q = self.qpos[self._pad].astype(np.float32)
-    v = self.qvel[self._pad].astype(np.float32)
-    lanes, out = self.LANES, []
+    out = []
     for b, (p, c) in enumerate(zip(self._pblocks, self._cblocks, strict=True)):
-      rows = slice(b * lanes, (b + 1) * lanes)
-      out.append(self._step(p, c, q[rows], v[rows]))
+      rows = self._rows(b)
+      q, v = self.qpos[rows].astype(np.float32), self.qvel[rows].astype(np.float32)
+      out.append(self._step(p, c, q, v))
     return np.concatenate([np.asarray(u) for u, _ in out]), [c for _, c in out]
 
   @property
@@ -205,9 +206,8 @@ class MujocoStepper:
 
   def frame(self) -> dict[str, np.ndarray]:
     """The current state of every arena, as ``record_frame`` gives it."""
-    q = self.qpos[self._pad].astype(np.float32)
-    lanes = self.LANES
-    frames = [self._frame(c, q[b * lanes : (b + 1) * lanes]) for b, c in enumerate(self._cblocks)]
+    q = self.qpos.astype(np.float32)
+    frames = [self._frame(c, q[self._rows(b)]) for b, c in enumerate(self._cblocks)]
     return jax.tree_util.tree_map(lambda x: x[: self.n], _join(frames))
 
   def advance(self) -> bool:
