@@ -2,8 +2,8 @@
 (6,000 trials, both controllers), analysis/results/table1_seed/ (the body-gap seed's 3,000) and
 analysis/results/table1_chen_sensors/ (chen2015 on its sensors, 3,000) and
 analysis/results/table1_chen_avoid/ (chen2015 avoiding robots on its way, 3,000),
-analysis/results/table1_chen_half/ (the same at half the top speed, 3,000), and the studies
-beside them.
+analysis/results/table1_chen_half/ (the same at half the top speed, 3,000),
+analysis/results/table1_warp/ (Table I on the Warp engine, 6,000), and the studies beside them.
 
 `comparison.csv` is recomputed here from `data/trials.parquet` and the real-robot reference with
 plain pandas, independently of `analysis.stats`, so a stale or hand-edited table fails.
@@ -25,6 +25,7 @@ FOLDERS = {  # results folder -> the (controller, shape) cells its trials hold
   "table1_chen_sensors": 3,
   "table1_chen_avoid": 3,
   "table1_chen_half": 3,
+  "table1_warp": 6,
 }
 REAL = ROOT / "analysis" / "reference" / "chen2015_table1_real.csv"
 METRICS = {  # comparison metric -> (trials column, real mean column, real sd column)
@@ -1626,3 +1627,108 @@ def test_chen_half_support_friction_readme_recomputes_from_the_whole_design():
   assert f"{prov['trials_per_point']} trials per point, {prov['wall_s']:,.0f} s)" in para
   counts = ", ".join(str(passing[lv]) for lv in (0.15, 0.3)) + f" and {passing[0.6]}"
   assert f"On the feet {counts} of the 9 metric cells pass Welch at 0.15, 0.3 and 0.6" in para
+
+
+WARP = ROOT / "analysis" / "results" / "table1_warp"
+
+
+def _paired_rel(ref: pd.DataFrame, other: pd.DataFrame, metric: str):
+  """(pairs, ref mean, mean, rel change, its 95 % CI) of one cell, in plain numpy: the seeds
+  that succeeded on both sides for a metric, every seed for the success rate; the ratio
+  estimator's standard error by linearisation."""
+  pairs = ref.merge(other, on="seed", suffixes=("_a", "_b"))
+  if metric == "success_rate":
+    a, b = (
+      (pairs.status_a == "success").to_numpy(float),
+      (pairs.status_b == "success").to_numpy(float),
+    )
+  else:
+    both = pairs[(pairs.status_a == "success") & (pairs.status_b == "success")]
+    a, b = both[f"{metric}_a"].to_numpy(float), both[f"{metric}_b"].to_numpy(float)
+  ma, mb = a.mean(), b.mean()
+  d = (b - mb / ma * a) / ma
+  se = d.std(ddof=1) / np.sqrt(len(a))
+  rel = mb / ma - 1
+  return len(a), ma, mb, rel, (rel - 1.959963984540054 * se, rel + 1.959963984540054 * se)
+
+
+@pytest.mark.skipif(not (WARP / "data" / "trials.parquet").is_file(), reason="no Warp study")
+def test_warp_table1_engine_comparison_recomputes_from_both_engines_trials():
+  """analysis/results/table1_warp/: its two engine_comparison.csv and every row of its README
+  table, recomputed from the Warp trials and the committed C-engine trials (seed from
+  table1_seed, chen2015 from table1), and the README's count of CIs that exclude 0, the
+  smallest p, its Holm bound and the Welch pass counts of the comparison tables."""
+  from statistics import NormalDist
+
+  trials, text, flat = _study_folder(WARP, 6)
+  assert set(trials.backend) == {"mjx-warp"} and (trials.contact_overflow_steps == 0).all()
+  assert (trials.status != "diverged").all()
+  refs = {
+    "seed": pd.read_parquet(ROOT / "analysis/results/table1_seed/data/trials.parquet"),
+    "chen2015": pd.read_parquet(RESULTS / "data" / "trials.parquet"),
+  }
+  fmt = {"time_s": "{:.1f}", "path_efficiency": "{:.3f}", "angular_error_deg": "{:.1f}"}
+  fmt["success_rate"] = "{:.3f}"
+  rows, ps = [], []
+  for controller in ("seed", "chen2015"):
+    table = pd.read_csv(WARP / "engines" / f"{controller}_vs_committed" / "engine_comparison.csv")
+    ref = refs[controller][refs[controller].controller == controller]
+    assert len(table) == 12 and set(table.backend) == {"mjx-warp"}
+    for r in table.itertuples():
+      a = ref[ref.object_shape == r.shape]
+      b = trials[(trials.controller == controller) & (trials.object_shape == r.shape)]
+      n, ma, mb, rel, (low, high) = _paired_rel(a, b, r.metric)
+      assert r.n == n
+      np.testing.assert_allclose([r.ref_mean, r.mean, r.rel_change], [ma, mb, rel], rtol=1e-9)
+      np.testing.assert_allclose([r.rel_ci_low, r.rel_ci_high], [low, high], atol=1e-12)
+      assert r.moved == (low > 0 or high < 0)
+      se = (high - low) / (2 * 1.959963984540054)
+      ps.append(2 * (1 - NormalDist().cdf(abs(rel) / se)) if se > 0 else 1.0)
+      f = fmt[r.metric]
+      rows.append(
+        f"| {controller} | {r.shape} | {r.metric} | {n} | {f.format(ma)} | {f.format(mb)} | "
+        f"{100 * rel:+.1f} [{100 * low:+.1f}, {100 * high:+.1f}] | "
+        f"{'**yes**' if low > 0 or high < 0 else 'no'} |"
+      )
+  for row in rows:
+    assert row in text, row
+  moved = sum("**yes**" in row for row in rows)
+  worst = max(abs(float(row.split(" | ")[6].split()[0])) for row in rows)
+  assert f"**{len(rows) - moved} of the {len(rows)} CIs include 0.**" in flat
+  assert f"has p = {min(ps):.3f}, above the {0.05 / len(rows):.4f} that a Holm correction" in flat
+  assert min(ps) > 0.05 / len(rows)
+  assert f"none moves by more than {worst:.1f} %" in flat
+  warp = pd.read_csv(WARP / "comparison.csv")
+  c = {
+    k: pd.read_csv(ROOT / f"analysis/results/{k}/comparison.csv") for k in ("table1", "table1_seed")
+  }
+  passes = {
+    ("seed", "warp"): warp[warp.controller == "seed"].passes_05.sum(),
+    ("seed", "c"): c["table1_seed"].passes_05.sum(),
+    ("chen2015", "warp"): warp[warp.controller == "chen2015"].passes_05.sum(),
+    ("chen2015", "c"): c["table1"][c["table1"].controller == "chen2015"].passes_05.sum(),
+  }
+  assert passes[("seed", "warp")] == passes[("seed", "c")]
+  assert f"`seed` passes {passes[('seed', 'warp')]} of its 12 cells on both engines" in flat
+  assert (
+    f"`chen2015` {passes[('chen2015', 'warp')]} of 12 on Warp and {passes[('chen2015', 'c')]} "
+    "on the C engine" in flat
+  )
+  tri = [
+    int(
+      (
+        t[(t.controller == "chen2015") & (t.object_shape == "scalene_triangle")].status == "success"
+      ).sum()
+    )
+    for t in (trials, refs["chen2015"])
+  ]
+  assert f"{tri[0]} / 1000 on Warp and {tri[1]} / 1000 on the C engine" in flat
+  p = {
+    k: t[
+      (t.controller == "chen2015")
+      & (t["shape"] == "scalene_triangle")
+      & (t.metric == "success_rate")
+    ].welch_p.item()
+    for k, t in (("warp", warp), ("c", c["table1"]))
+  }
+  assert f"Fisher's p is {p['warp']:.3f} on Warp and {p['c']:.3f} on the C engine" in flat

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from analysis import engines
 
@@ -52,3 +53,44 @@ def test_independent_noise_is_not_called_a_move():
   assert not table.loc["time_s", "moved"]
   low, high = table.loc["time_s", ["rel_ci_low", "rel_ci_high"]]
   assert low < 0 < high and high - low < 0.2
+
+
+def test_a_seed_given_twice_in_a_cell_is_refused_naming_the_cell():
+  rng = np.random.default_rng(3)
+  ref = _trials("mujoco", rng, n=20)
+  doubled = pd.concat([ref, ref.iloc[[4]]], ignore_index=True)
+  with pytest.raises(
+    ValueError, match=r"ref: seed 4 appears 2 times in the cell controller=chen2015"
+  ):
+    engines.engine_comparison(doubled, ref)
+  with pytest.raises(ValueError, match=r"other: seed 4 appears 2 times"):
+    engines.engine_comparison(ref, doubled)
+
+
+def _write(trials, folder):
+  folder.mkdir()
+  ids = {"point_id": trials.controller.map({"chen2015": 0, "seed": 1}), "trial": trials.seed}
+  trials.assign(**ids).to_parquet(folder / "trials.parquet")
+  return folder
+
+
+def test_the_command_pairs_one_controller_of_two_folders_by_where(tmp_path, capsys):
+  rng = np.random.default_rng(4)
+  chen = _trials("mujoco", rng, n=30)
+  seed = _trials("mujoco", rng, n=30).assign(controller="seed", time_s=lambda t: t.time_s * 2)
+  other = pd.concat([chen, seed]).assign(backend="mjx-warp")
+  other.loc[other.controller == "seed", "time_s"] *= 1.5  # only seed's cell moves
+  out = tmp_path / "out"
+  argv = ["--ref", str(_write(chen, tmp_path / "a")), str(_write(seed, tmp_path / "b"))]
+  argv += ["--other", str(_write(other, tmp_path / "c")), "--out", str(out)]
+  assert engines.main([*argv, "--where", "controller=chen2015"]) == 0
+  table = pd.read_csv(out / "engine_comparison.csv").set_index("metric")
+  assert set(table.controller) == {"chen2015"}
+  assert table.loc["time_s", "rel_change"] == 0 and table.loc["time_s", "n"] == 30
+  assert engines.main(argv) == 0
+  table = pd.read_csv(out / "engine_comparison.csv").set_index(["controller", "metric"])
+  np.testing.assert_allclose(table.loc[("seed", "time_s"), "rel_change"], 0.5, rtol=1e-9)
+  assert table.loc[("seed", "time_s"), "moved"]
+  with pytest.raises(SystemExit):
+    engines.main([*argv, "--where", "controller=nobody"])
+  assert "controller=nobody" in capsys.readouterr().err
