@@ -19,6 +19,7 @@ checked by tests/test_committed_results.py).
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from pathlib import Path
@@ -646,7 +647,7 @@ def test_readme_benchmarks_numbers_come_from_the_committed_benchmark_files():
       f"{cpu['robot_steps_per_s'] / 1e6:.2f} M | "
       f"{mjx['robot_steps_per_s'] / cpu['robot_steps_per_s']:.2f}× |"
     )
-  summary = json.loads((BENCH / "summary.json").read_text())
+  summary = json.loads((BENCH / "summary.json").read_text())["previous"]["h100_session3_mjx"]
   floor = summary["floor"]
   newton_share = floor["flop_terms"]["newton"] / floor["flop_per_arena_step"]
   sessions = json.loads((RESULTS / "data" / "provenance.json").read_text())["sessions"]
@@ -681,11 +682,89 @@ def test_readme_benchmarks_numbers_come_from_the_committed_benchmark_files():
       f"an arena-step at {floor['n_robots']} robots; measured {summary['floor_ratio']:.1f}× "
       "that floor)",
       f"a 600 s trial is {600 / 0.01:,.0f} sequential steps at ≥ {latency_ms:.1f} ms each",
-      f"it ran at {cpu6_summary['ratio_vs_cpu']:.2f}× the C engine and "
+      f"the Warp engine ran at {cpu6_summary['ratio_vs_cpu']:.2f}× the C engine and "
       f"{at64['mjx-warp'] / at64['mjx']:.1f}× MJX-JAX at 64 arenas",
     ],
   )
   assert cpu6_summary["best_backend_20"] == "mjx-warp"
+
+
+def _printed_bench_rows(path: Path) -> list[dict]:
+  """The rows a `mjx-swarm bench` printed, from a saved log (backend, robots, batch,
+  arena-steps/s, robot-steps/s, ms per physics step)."""
+  rows = []
+  for line in path.read_text().splitlines():
+    f = line.split()
+    if len(f) >= 6 and f[1].isdigit() and f[0] in ("mjx-warp", "mujoco", "mujoco-physics"):
+      rows.append(
+        dict(backend=f[0], n_robots=int(f[1]), batch=int(f[2]), robot_steps_per_s=float(f[4]))
+      )
+  return rows
+
+
+def test_readme_warp_benchmark_recomputes_from_the_h200_call():
+  """The Warp table of the benchmark paragraph, summary.json's keys and summary.md's rows and
+  targets, from the session-17 H200 call: bench20.json for 20 robots, the printed rows of the
+  second bench call (its log) for 5, 50 and 100, and the Warp Table I run's provenance."""
+  d = BENCH / "h200_s17"
+  json_rows = json.loads((d / "bench20.json").read_text())["rows"]
+  assert {r["device"] for r in json_rows if r["backend"] == "mjx-warp"} == {"NVIDIA H200"}
+  printed = _printed_bench_rows(d / "log.txt")
+  rows = [r for r in printed if r["n_robots"] != 20] + json_rows
+  summary = json.loads((BENCH / "summary.json").read_text())
+  text = readme_between("The GPU engine is now MJX's Warp backend", "Reproduce:")
+  md = flat((BENCH / "summary.md").read_text(encoding="utf-8"))
+  lines, best = [], {}
+  for n in (5, 20, 50, 100):
+    warp = max(
+      (r for r in rows if r["backend"] == "mjx-warp" and r["n_robots"] == n),
+      key=lambda r: r["robot_steps_per_s"],
+    )
+    best[n] = warp["robot_steps_per_s"]
+    full, phys = (
+      next(r for r in rows if r["backend"] == b and r["n_robots"] == n)["robot_steps_per_s"]
+      for b in ("mujoco", "mujoco-physics")
+    )
+    w = warp["robot_steps_per_s"]
+    lines.append(
+      f"| {n} | {_m(w)} ({warp['batch']:,}) | {_m(full)} | {_m(phys)} | "
+      f"{_x(w / full)} | {_x(w / phys)} |"
+    )
+    assert f"| {_x(w / full)} | {_x(w / phys)} |" in md
+  np.testing.assert_allclose(
+    [summary["robot_steps_per_s_by_n"][str(n)] for n in best], list(best.values()), rtol=1e-3
+  )
+  assert summary["card"] == "NVIDIA H200" and summary["backend"] == "mjx-warp"
+  assert summary["ratio_vs_cpu"] == pytest.approx(
+    best[20] / summary["cpu_baseline_robot_steps_per_s_20"]
+  )
+  prov = json.loads((ROOT / "analysis/results/table1_warp/data/provenance.json").read_text())
+  assert prov["n_trials"] == 6000 and prov["backend"] == "mjx-warp"
+  assert summary["table1_1000_wall_s"] == round(prov["wall_s"], 1)
+  ratio_5 = best[100] / best[5]
+  assert_quoted(
+    text,
+    [
+      *lines,
+      f"ran on Warp in {prov['wall_s']:.0f} s ({prov['n_trials']:,} trials",
+      f"missed on this H200 ({_m(best[20])}, {summary['ratio_vs_cpu']:.1f}×, {ratio_5:.2f}, "
+      f"{prov['wall_s']:.0f} s)",
+    ],
+  )
+  assert f"{_m(best[100])} / {_m(best[5])} = {ratio_5:.2f}" in md
+  assert f"| {prov['wall_s']:.0f} s (6,000 trials" in md
+  assert f"missed, {100 / (best[20] / 1e6):.1f}× short" in md
+  assert f"missed, {prov['wall_s'] / 60:.0f}×" in md
+
+
+def _m(x: float) -> str:
+  """Robot-steps/s as the README writes them: 3 significant figures, in millions."""
+  return f"{x / 1e6:.3g} M" if x >= 1e7 else f"{x / 1e6:.2f} M"
+
+
+def _x(r: float) -> str:
+  """A ratio as the README writes it: 2 significant figures over 10, else one decimal."""
+  return f"{r:.0f}×" if r >= 30 else f"{r:.1f}×"
 
 
 def test_readme_suite_times_are_dated_measurements():
@@ -828,7 +907,7 @@ def test_readme_physics_figures_come_from_the_model_config_and_benchmarks(table1
     {int(mujoco.mjtGeom.mjGEOM_PLANE), int(mujoco.mjtGeom.mjGEOM_CYLINDER)}
   )
   assert contacts - m.npair == 2 * plane_cylinder  # "a cylinder–plane pair gives 3"
-  summary = json.loads((BENCH / "summary.json").read_text())
+  summary = json.loads((BENCH / "summary.json").read_text())["previous"]["h100_session3_mjx"]
   assert summary["floor"]["n_robots"] == 20
   assert summary["floor"]["candidate_pairs"] == m.npair
   assert summary["floor"]["nefc"] == rows_budget
