@@ -1654,29 +1654,40 @@ def _paired_rel(ref: pd.DataFrame, other: pd.DataFrame, metric: str):
 
 @pytest.mark.skipif(not (WARP / "data" / "trials.parquet").is_file(), reason="no Warp study")
 def test_warp_table1_engine_comparison_recomputes_from_both_engines_trials():
-  """analysis/results/table1_warp/: its two engine_comparison.csv and every row of its README
-  table, recomputed from the Warp trials and the committed C-engine trials (seed from
-  table1_seed, chen2015 from table1), and the README's count of CIs that exclude 0, the
-  smallest p, its Holm bound and the Welch pass counts of the comparison tables."""
+  """analysis/results/table1_warp/: its three engine_comparison.csv and every row of its README
+  tables, recomputed from the Warp trials and the C-engine trials (the committed seed cells of
+  table1_seed and chen2015 cells of table1; the same commit's 100 seeds per point in
+  c_same_commit), and the README's counts of CIs that exclude 0, the smallest p, its Holm bound,
+  the rows equal on both engines and the Welch pass counts of the comparison tables."""
+  import json
   from statistics import NormalDist
 
   trials, text, flat = _study_folder(WARP, 6)
   assert set(trials.backend) == {"mjx-warp"} and (trials.contact_overflow_steps == 0).all()
   assert (trials.status != "diverged").all()
+  same = pd.read_parquet(WARP / "c_same_commit" / "trials.parquet")
+  assert set(same.backend) == {"mujoco"} and (same.trial < 100).all() and len(same) == 600
   refs = {
     "seed": pd.read_parquet(ROOT / "analysis/results/table1_seed/data/trials.parquet"),
     "chen2015": pd.read_parquet(RESULTS / "data" / "trials.parquet"),
   }
+  comparisons = [
+    ("seed_vs_committed", refs["seed"], ["seed"]),
+    ("chen2015_vs_committed", refs["chen2015"], ["chen2015"]),
+    ("vs_c_same_commit", same, ["chen2015", "seed"]),
+  ]
   fmt = {"time_s": "{:.1f}", "path_efficiency": "{:.3f}", "angular_error_deg": "{:.1f}"}
   fmt["success_rate"] = "{:.3f}"
-  rows, ps = [], []
-  for controller in ("seed", "chen2015"):
-    table = pd.read_csv(WARP / "engines" / f"{controller}_vs_committed" / "engine_comparison.csv")
-    ref = refs[controller][refs[controller].controller == controller]
-    assert len(table) == 12 and set(table.backend) == {"mjx-warp"}
+  rows, ps, all_rows = [], [], {}
+  for name, ref_all, controllers in comparisons:
+    table = pd.read_csv(WARP / "engines" / name / "engine_comparison.csv")
+    assert len(table) == 12 * len(controllers) and set(table.backend) == {"mjx-warp"}
+    assert list(dict.fromkeys(table.controller)) == controllers
+    rows, ps = [], []
     for r in table.itertuples():
+      ref = ref_all[ref_all.controller == r.controller]
       a = ref[ref.object_shape == r.shape]
-      b = trials[(trials.controller == controller) & (trials.object_shape == r.shape)]
+      b = trials[(trials.controller == r.controller) & (trials.object_shape == r.shape)]
       n, ma, mb, rel, (low, high) = _paired_rel(a, b, r.metric)
       assert r.n == n
       np.testing.assert_allclose([r.ref_mean, r.mean, r.rel_change], [ma, mb, rel], rtol=1e-9)
@@ -1686,18 +1697,56 @@ def test_warp_table1_engine_comparison_recomputes_from_both_engines_trials():
       ps.append(2 * (1 - NormalDist().cdf(abs(rel) / se)) if se > 0 else 1.0)
       f = fmt[r.metric]
       rows.append(
-        f"| {controller} | {r.shape} | {r.metric} | {n} | {f.format(ma)} | {f.format(mb)} | "
+        f"| {r.controller} | {r.shape} | {r.metric} | {n} | {f.format(ma)} | {f.format(mb)} | "
         f"{100 * rel:+.1f} [{100 * low:+.1f}, {100 * high:+.1f}] | "
         f"{'**yes**' if low > 0 or high < 0 else 'no'} |"
       )
-  for row in rows:
+    all_rows[name] = (rows, ps)
+  for row in [r for rows, _ in all_rows.values() for r in rows]:
     assert row in text, row
+  committed = all_rows["seed_vs_committed"][0] + all_rows["chen2015_vs_committed"][0]
+  ps = all_rows["seed_vs_committed"][1] + all_rows["chen2015_vs_committed"][1]
+  rows = committed
   moved = sum("**yes**" in row for row in rows)
   worst = max(abs(float(row.split(" | ")[6].split()[0])) for row in rows)
   assert f"**{len(rows) - moved} of the {len(rows)} CIs include 0.**" in flat
   assert f"has p = {min(ps):.3f}, above the {0.05 / len(rows):.4f} that a Holm correction" in flat
   assert min(ps) > 0.05 / len(rows)
   assert f"none moves by more than {worst:.1f} %" in flat
+  rows, ps = all_rows["vs_c_same_commit"]
+  moved = [r for r in rows if "**yes**" in r]
+  assert f"**{len(rows) - len(moved)} of the {len(rows)} CIs include 0**" in flat
+  small = sorted(ps)[: len(moved)]
+  assert f"p = {small[1]:.3f} and {small[0]:.3f}, both above the {0.05 / len(rows):.4f}" in flat
+  assert max(small) < 0.05 < min(sorted(ps)[len(moved) :]) and max(small) > 0.05 / len(rows)
+
+  def quoted(name: str, metric: str, ci: bool) -> str:
+    """A chen2015 circle row's change as the bullets write it (Unicode minus)."""
+    table = pd.read_csv(WARP / "engines" / name / "engine_comparison.csv")
+    r = table[(table.controller == "chen2015") & (table["shape"] == "circle")]
+    r = r[r.metric == metric].iloc[0]
+    text = f"{100 * r.rel_change:+.1f} %"
+    if ci:
+      text += f" [{100 * r.rel_ci_low:+.1f}, {100 * r.rel_ci_high:+.1f}]"
+    return text.replace("-", "−")
+
+  for metric in ("time_s", "path_efficiency"):
+    assert quoted("vs_c_same_commit", metric, False) in flat
+    assert quoted("chen2015_vs_committed", metric, True) in flat
+  w = same.merge(trials, on=["controller", "object_shape", "seed"], suffixes=("", "_o"))
+  ref = pd.concat([refs["chen2015"][refs["chen2015"].controller == "chen2015"], refs["seed"]])
+  c = same.merge(ref, on=["controller", "object_shape", "seed"], suffixes=("", "_o"))
+  equal = [
+    int(((m.status == m.status_o) & ((m.time_s - m.time_s_o).abs() < 1e-3)).sum()) for m in (w, c)
+  ]
+  assert f"{equal[0]} of these 600 seeds end the same way at the same step on both engines" in flat
+  share = 100 * (c.status == c.status_o).mean()
+  assert (
+    f"end {equal[1]} of 600 seeds at the same step and {share:.0f} % with the same outcome" in flat
+  )
+  prov = json.loads((WARP / "c_same_commit" / "provenance.json").read_text())
+  assert prov["git_commit"].startswith("dcc1857") and not prov["git_dirty"]
+  assert f"600 trials in {prov['wall_s']:.0f} s" in flat
   warp = pd.read_csv(WARP / "comparison.csv")
   c = {
     k: pd.read_csv(ROOT / f"analysis/results/{k}/comparison.csv") for k in ("table1", "table1_seed")
