@@ -4,6 +4,7 @@ import jax
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import TINY
 
 from mjx_swarm import api, config, rollout
 
@@ -330,3 +331,47 @@ def test_circles_of_different_sizes_share_one_mjx_batch():
   assert axes.geom_size == 0  # per arena
   obj = prep.models[0].geom("object").id
   np.testing.assert_allclose(np.asarray(stacks.geom_size)[:, obj, 0], [0.15, 0.18], rtol=1e-6)
+
+
+HOST_DEVICE_CHECK = """
+import jax, numpy as np
+from mjx_swarm import config, rollout
+s = config.make(**{TINY!r}, timeout_s=5.0)
+seeds = [rollout.trial_seed(0, 0, t) for t in range(2)]
+cpu0, cpu1 = jax.devices()
+runs = []
+for default in (cpu0, cpu1):
+  with jax.default_device(default):
+    st = rollout.MujocoStepper(rollout.prepare([s] * 2, seeds))
+    for _ in range(20):
+      st.advance()
+    st.refill(np.array([1]), rollout.prepare([s] * 2, seeds), np.array([0]))
+    st.advance()
+    leaves = jax.tree_util.tree_leaves((st._cblocks, st._pblocks))
+    assert {d for x in leaves for d in x.devices()} == {cpu0}, default
+    runs.append((np.array(st.qpos), st._control()[0]))
+np.testing.assert_array_equal(runs[0][0], runs[1][0])
+np.testing.assert_array_equal(runs[0][1], runs[1][1])
+print("ok")
+"""
+
+
+def test_mujoco_controller_runs_on_the_host_cpu_whatever_the_default_device():
+  """The C engine's controller state lives on the first CPU device even when JAX's default
+  device is another one (on a GPU host: the GPU, where each block of arenas cost a round trip
+  per control step), before and after a refill, and gives the same controls and states. Two
+  forced host devices stand in for a CPU and an accelerator; in a subprocess, because the
+  device count is fixed when JAX starts."""
+  import os
+  import subprocess
+  import sys
+
+  env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+  out = subprocess.run(
+    [sys.executable, "-c", HOST_DEVICE_CHECK.replace("{TINY!r}", repr(TINY))],
+    env=env,
+    capture_output=True,
+    text=True,
+  )
+  assert out.returncode == 0, out.stderr[-3000:]
+  assert out.stdout.strip().endswith("ok")

@@ -1,10 +1,17 @@
 """The C engine: MuJoCo steps the arenas on a thread pool (``mujoco.batch``) and the JAX
 controller runs vmapped on the host between control steps. The fast path on a CPU.
+
+The controller runs on the host's CPU whatever JAX's default device is (``_on_host``): the
+engine's state lives in host memory, and on a GPU host the controller there cost a round trip
+per block of ``LANES`` arenas every control step, more than the physics at 5 and 20 robots
+(BENCHMARKS.md, seventeenth session). So a C-engine trial runs the same program on a GPU host
+as on a CPU-only one.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import time
 
@@ -32,6 +39,23 @@ UNSTABLE = [
 ]
 
 
+def _host_device():
+  """The first CPU device, where the C engine's controller runs."""
+  return jax.devices("cpu")[0]
+
+
+def _on_host(method):
+  """Run ``method`` with JAX's default device set to the host CPU, so the arrays it creates and
+  the programs it calls live there (a caller's default device, e.g. a GPU, is left alone)."""
+
+  @functools.wraps(method)
+  def wrapped(*args, **kwargs):
+    with jax.default_device(_host_device()):
+      return method(*args, **kwargs)
+
+  return wrapped
+
+
 class MujocoStepper:
   """Steps a prepared batch on the CPU engine, one control step at a time.
 
@@ -49,6 +73,7 @@ class MujocoStepper:
 
   LANES = 16
 
+  @_on_host
   def __init__(self, prep: batch.Prepared):
     self.prep, self.static = prep, prep.static
     self.t0 = time.perf_counter()
@@ -93,6 +118,7 @@ class MujocoStepper:
     return _join(self._cblocks)
 
   @_carry.setter
+  @_on_host
   def _carry(self, carry: step.Carry) -> None:
     self._cblocks = self._split(carry)
 
@@ -117,6 +143,7 @@ class MujocoStepper:
     rows, h = self._rows(b), self._host
     return jnp.asarray(h["keys"][rows]), jnp.asarray(h["qpos0"][rows], jnp.float32)
 
+  @_on_host
   def refill(self, slots: np.ndarray, source: batch.Prepared, ids: np.ndarray) -> None:
     """Slots ``slots`` start trials ``ids`` of ``source`` (a batch of the same models and
     static configuration) from their beginning: model, physics state, params and controller
@@ -152,6 +179,7 @@ class MujocoStepper:
       carry=jax.tree_util.tree_map(lambda x: np.asarray(x)[slots], self._carry),
     )
 
+  @_on_host
   def restore(
     self, slots: np.ndarray, source: batch.Prepared, ids: np.ndarray, saved: dict
   ) -> None:
@@ -186,6 +214,7 @@ class MujocoStepper:
     # metrics record the divergence at this control step rather than a silent restart.
     self.qpos[bad] = np.nan
 
+  @_on_host
   def _control(self):
     """The controller on every block: (ctrl of every padded slot, the blocks' new carries)."""
     out = []
@@ -204,12 +233,14 @@ class MujocoStepper:
   def done(self) -> np.ndarray:
     return np.concatenate([np.asarray(c.m.done) for c in self._cblocks])[: self.n]
 
+  @_on_host
   def frame(self) -> dict[str, np.ndarray]:
     """The current state of every arena, as ``record_frame`` gives it."""
     q = self.qpos.astype(np.float32)
     frames = [self._frame(c, q[self._rows(b)]) for b, c in enumerate(self._cblocks)]
     return jax.tree_util.tree_map(lambda x: x[: self.n], _join(frames))
 
+  @_on_host
   def advance(self) -> bool:
     """One control step of every live arena. Returns whether every arena has finished."""
     u, self._cblocks = self._control()
