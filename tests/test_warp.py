@@ -140,3 +140,37 @@ def test_too_small_contact_buffer_is_reported_per_trial(monkeypatch):
   monkeypatch.setattr(warp, "sizes", lambda static, n: dict(naconmax=1, njmax=4))
   starved = rollout.run(prep, backend="mjx-warp", chunk_steps=5)
   assert (starved.table["contact_overflow_steps"] > 0).all()
+
+
+@pytest.mark.slow
+def test_warp_chunks_run_concurrently_give_the_sequential_results(tmp_path):
+  """Two compile groups (a circle and a square: different meshes) of a tiny mjx-warp sweep run
+  by two threads at once (``--concurrent 2``, the way a GPU overlaps Table I's shapes) give the
+  table and trajectories of the sequential run: Warp's kernels, buffers and caches are safe to
+  drive from two threads."""
+  import pandas as pd
+  from test_sweep import base_table, write
+
+  from mjx_swarm import sweep
+
+  text = (
+    """
+name = "conc"
+seed = 7
+trials = 2
+backend = "mjx-warp"
+trajectory_trials = 1
+"""
+    + base_table(n_robots=2, timeout_s=2.0)
+    + """[axes]
+object_shape = ["circle", "square"]
+"""
+  )
+  s = sweep.load(write(tmp_path, text))
+  seq = sweep.run_sweep(s, tmp_path / "seq")
+  conc = sweep.run_sweep(s, tmp_path / "conc", concurrent=2)
+  assert seq.provenance["compile_groups"] == 2 and conc.ran == len(seq.trials) == 4
+  cols = ["point_id", "trial", "seed", *METRICS]
+  pd.testing.assert_frame_equal(conc.trials[cols], seq.trials[cols])
+  pd.testing.assert_frame_equal(conc.trajectories, seq.trajectories)
+  assert seq.trials.path_length_m.max() > 0  # an object moved: contacts were solved

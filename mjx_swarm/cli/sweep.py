@@ -61,7 +61,7 @@ def register(sub) -> None:
     "--concurrent",
     type=int,
     default=1,
-    help="chunks run at once, one thread each (mjx: overlaps the batches of "
+    help="chunks run at once, one thread each (mjx, mjx-warp: overlaps the batches of "
     "several compile groups on one GPU)",
   )
   p.add_argument(

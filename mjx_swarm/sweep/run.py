@@ -133,9 +133,9 @@ def _run_sweep(
     force: resume although the sweep changed, keeping finished trials still in the sweep.
     restart: discard every result in ``out`` first.
     chunk: arenas per chunk (default: sized to device memory).
-    concurrent: chunks run at once, each driven by its own thread (mjx). A GPU stepping one
-      small batch waits on kernel launches, so the batches of several compile groups (say,
-      the shapes of a Table I sweep) overlap. Results do not depend on it.
+    concurrent: chunks run at once, each driven by its own thread (mjx, mjx-warp). A GPU
+      stepping one small batch waits on kernel launches, so the batches of several compile
+      groups (say, the shapes of a Table I sweep) overlap. Results do not depend on it.
     points: run only these point ids now (``--points``); the table then holds their trials
       alone, and a later run without it runs the rest. Results do not depend on it.
     jobs: run only these (point_id, trial) pairs (a ``--shard``, ``shard.plan``); the table
