@@ -328,6 +328,13 @@ def test_shape_study_readme_recomputes_from_its_trials():
     order = times[c].sort_values().index.tolist()
     assert set(order[:3]) == {"rectangle", "scalene_triangle", "triangle"}
     assert order[-1] == "circle" and order.index("square") == 3  # "the square is fourth"
+    # "the rectangle is the fastest shape for both controllers ... the scalene triangle under
+    # 1 s behind it"
+    assert order[:2] == ["rectangle", "scalene_triangle"]
+    assert times[c]["scalene_triangle"] - times[c]["rectangle"] < 1
+  main = _main_readme_between("**The shape experiment**", "**The size experiment**")
+  assert f"{per} of its 1,000 trials per point so far" in main
+  assert "the rectangle is the fastest shape to transport, for both controllers" in main
   assert set(ref.time_mean_s.sort_values().index[:3]) == {
     "rectangle",
     "scalene_triangle",
