@@ -40,8 +40,10 @@ UNSTABLE = [
 
 
 def _host_device():
-  """The first CPU device, where the C engine's controller runs."""
-  return jax.devices("cpu")[0]
+  """This process's first CPU device, where the C engine's controller runs (under
+  ``jax.distributed``, ``jax.devices`` lists every process's devices, and another process's
+  are not addressable here)."""
+  return jax.local_devices(backend="cpu")[0]
 
 
 def _on_host(method):
