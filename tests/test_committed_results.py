@@ -1685,12 +1685,12 @@ def test_warp_table1_engine_comparison_recomputes_from_both_engines_trials():
   ]
   fmt = {"time_s": "{:.1f}", "path_efficiency": "{:.3f}", "angular_error_deg": "{:.1f}"}
   fmt["success_rate"] = "{:.3f}"
-  rows, ps, all_rows = [], [], {}
+  all_rows, rels = {}, {}
   for name, ref_all, controllers in comparisons:
     table = pd.read_csv(WARP / "engines" / name / "engine_comparison.csv")
     assert len(table) == 12 * len(controllers) and set(table.backend) == {"mjx-warp"}
     assert list(dict.fromkeys(table.controller)) == controllers
-    rows, ps = [], []
+    rows, ps, rels[name] = [], [], []
     for r in table.itertuples():
       ref = ref_all[ref_all.controller == r.controller]
       a = ref[ref.object_shape == r.shape]
@@ -1700,6 +1700,7 @@ def test_warp_table1_engine_comparison_recomputes_from_both_engines_trials():
       np.testing.assert_allclose([r.ref_mean, r.mean, r.rel_change], [ma, mb, rel], rtol=1e-9)
       np.testing.assert_allclose([r.rel_ci_low, r.rel_ci_high], [low, high], atol=1e-12)
       assert r.moved == (low > 0 or high < 0)
+      rels[name].append(rel)
       se = (high - low) / (2 * 1.959963984540054)
       ps.append(2 * (1 - NormalDist().cdf(abs(rel) / se)) if se > 0 else 1.0)
       f = fmt[r.metric]
@@ -1715,7 +1716,7 @@ def test_warp_table1_engine_comparison_recomputes_from_both_engines_trials():
   ps = all_rows["seed_vs_committed"][1] + all_rows["chen2015_vs_committed"][1]
   rows = committed
   moved = sum("**yes**" in row for row in rows)
-  worst = max(abs(float(row.split(" | ")[6].split()[0])) for row in rows)
+  worst = 100 * max(abs(x) for k in ("seed_vs_committed", "chen2015_vs_committed") for x in rels[k])
   assert f"**{len(rows) - moved} of the {len(rows)} CIs include 0.**" in flat
   assert f"has p = {min(ps):.3f}, above the {0.05 / len(rows):.4f} that a Holm correction" in flat
   assert min(ps) > 0.05 / len(rows)
