@@ -26,6 +26,7 @@ FOLDERS = {  # results folder -> the (controller, shape) cells its trials hold
   "table1_chen_avoid": 3,
   "table1_chen_half": 3,
   "table1_warp": 6,
+  "table1_warp_h100": 6,
 }
 REAL = ROOT / "analysis" / "reference" / "chen2015_table1_real.csv"
 METRICS = {  # comparison metric -> (trials column, real mean column, real sd column)
@@ -354,6 +355,7 @@ STUDIES = {
   # error "a similar although weaker trend", path efficiency no trend strong enough to read
   "robots": ("n_robots", {"time_s": "U", "path_efficiency": "0", "angular_error_deg": "U"}),
 }
+STUDIES["density_warp"] = STUDIES["density"]  # the same file at 1,000 per point on Warp
 WORDS = {"+": "rises", "-": "falls", "0": "shows no trend", "U": "falls, then rises"}
 
 
@@ -459,7 +461,7 @@ def _robots_to_push(study: str, values) -> list[int]:
   return need
 
 
-@pytest.mark.parametrize("name", ["size", "density"])
+@pytest.mark.parametrize("name", ["size", "density", "density_warp"])
 def test_one_variable_study_reading_recomputes(name):
   """The reading of the size and density studies: the robots that must push at once at each
   point (from the scenario's own parameters), and the figures each quotes from its trials."""
@@ -481,7 +483,7 @@ def test_one_variable_study_reading_recomputes(name):
   else:
     heavy = trials[trials.object_density_kg_m2 >= 6]
     won = heavy[heavy.status == "success"]
-    assert f"{len(won)} of the {len(heavy)} trials succeed" in text
+    assert f"{len(won)} of the {len(heavy):,} trials succeed" in text
     assert set(won.controller) == {"chen2015"} and set(won.object_density_kg_m2) == {6.0}
     pe = 100 * means.path_efficiency
     for c in ("seed", "chen2015"):
@@ -490,6 +492,71 @@ def test_one_variable_study_reading_recomputes(name):
     n = trials[np.isclose(trials.object_density_kg_m2, 1.7666198683200383)].groupby("controller")
     won = table.groupby("controller").size()
     assert f"`seed` {won['seed']} / {n.size()['seed']} and `chen2015` {won['chen2015']} /" in text
+
+
+def test_density_on_warp_readme_recomputes_from_its_trials_and_the_c_engines():
+  """analysis/results/density_warp/README.md: each session's trials (provenance), the comparison
+  with the C engine's 50 per point (its engine_comparison.csv, and the paired outcomes
+  recomputed from both folders' trials), the successes it quotes per point, and the Table I
+  circle of the same card it sets them against."""
+  import json
+
+  d = ROOT / "analysis" / "results" / "density_warp"
+  if not (d / "data" / "trials.parquet").is_file():
+    pytest.skip("no density study on Warp")
+  w = pd.read_parquet(d / "data" / "trials.parquet")
+  c = pd.read_parquet(ROOT / "analysis" / "results" / "density" / "data" / "trials.parquet")
+  prov = json.loads((d / "data" / "provenance.json").read_text())
+  flat = " ".join((d / "README.md").read_text(encoding="utf-8").split())
+  runs = [s["trials_run"] for s in prov["sessions"]]
+  assert sum(runs) == len(w) == 14000
+  assert f"{runs[0]:,} and {runs[1]:,} trials at code a56fcea" in flat
+  assert f"with {runs[2]:,} in flight" in flat and f"then those {runs[2]:,} at code 262e3cd" in flat
+  assert all(s["device"]["kind"] == "NVIDIA H100 80GB HBM3" for s in prov["sessions"])
+  assert (w.contact_overflow_steps == 0).all() and (w.status != "diverged").all()
+  # against the C engine, paired by seed
+  e = pd.read_csv(d / "engines" / "vs_c_engine" / "engine_comparison.csv").set_index(
+    ["controller", "metric"]
+  )
+  r = {ctl: e.loc[(ctl, "success_rate")] for ctl in ("seed", "chen2015")}
+  ch, se = (
+    (f"{100 * r[k]['mean']:.1f} %", f"{100 * r[k]['ref_mean']:.1f} %") for k in ("chen2015", "seed")
+  )
+  assert f"{ch[0]} on Warp against {ch[1]} on the C engine for `chen2015`" in flat
+  assert f"and {se[0]} against {se[1]} for `seed`" in flat
+  means = e.drop(index="success_rate", level="metric")
+  assert (means.rel_change.abs() <= 0.05).all() and not e.moved.any()
+  pair = c.merge(w, on=["point_id", "trial"], suffixes=("_c", "_w"))
+  assert len(pair) == len(c) == 700
+  same = int((pair.status_c == pair.status_w).sum())
+  assert f"{same} of the {len(pair)} paired trials end with the same outcome" in flat
+  # the successes quoted per point
+  won = w[w.status == "success"].groupby(["controller", "object_density_kg_m2"]).size()
+  won = won.reindex(
+    pd.MultiIndex.from_product([["seed", "chen2015"], sorted(w.object_density_kg_m2.unique())]),
+    fill_value=0,
+  )
+  assert f"({won['seed', 4.0]} of 1,000 succeed)" in flat
+  assert f"({won['chen2015', 4.0]} and {won['chen2015', 6.0]} of 1,000 at 4 and 6 kg/m²," in flat
+  assert f"against {won['seed', 4.0]} and {won['seed', 6.0]} for `seed`)" in flat
+  assert f"({won['seed', 0.5]} of 1,000 at 0.5 kg/m², against {won['chen2015', 0.5]})" in flat
+  heavy_c = c[(c.object_density_kg_m2 >= 6) & (c.status == "success")]
+  assert f"where the C engine's 50 per point had {len(heavy_c)} of 200" in flat
+  t1 = pd.read_parquet(
+    ROOT / "analysis" / "results" / "table1_warp_h100" / "data" / "trials.parquet"
+  )
+  circ = t1[(t1.object_shape == "circle") & (t1.status == "success")].groupby("controller").size()
+  assert f"against {circ['seed']} and {circ['chen2015']} of 1,000 in this session's Table I" in flat
+  main = _main_readme_between("**The density experiment**", "![the density experiment]")
+  assert f"all 1,000 trials per point ({len(w):,}) on the GPU engine, one H100, " in main
+  assert f"{prov['wall_s']:.0f} s;" in main
+  assert (
+    f"`chen2015` succeeds in {won['chen2015', 4.0]} and {won['chen2015', 6.0]} of 1,000 trials, "
+    f"`seed` in {won['seed', 4.0]} and {won['seed', 6.0]}." in main
+  )
+  main = _main_readme_between("**Table I on the Warp engine**", "**The shape experiment**")
+  wall = json.loads((ROOT / "analysis/results/table1_warp_h100/data/provenance.json").read_text())
+  assert f"(`analysis/results/table1_warp_h100/`) took {wall['wall_s']:.0f} s, and all 24" in main
 
 
 COURSE = ROOT / "analysis" / "results" / "obstacle_course"
@@ -1672,35 +1739,17 @@ def _paired_rel(ref: pd.DataFrame, other: pd.DataFrame, metric: str):
   return len(a), ma, mb, rel, (rel - 1.959963984540054 * se, rel + 1.959963984540054 * se)
 
 
-@pytest.mark.skipif(not (WARP / "data" / "trials.parquet").is_file(), reason="no Warp study")
-def test_warp_table1_engine_comparison_recomputes_from_both_engines_trials():
-  """analysis/results/table1_warp/: its three engine_comparison.csv and every row of its README
-  tables, recomputed from the Warp trials and the C-engine trials (the committed seed cells of
-  table1_seed and chen2015 cells of table1; the same commit's 100 seeds per point in
-  c_same_commit), and the README's counts of CIs that exclude 0, the smallest p, its Holm bound,
-  the rows equal on both engines and the Welch pass counts of the comparison tables."""
-  import json
+def _comparison_rows(folder: Path, trials: pd.DataFrame, comparisons) -> tuple[dict, dict]:
+  """Each engines/NAME/engine_comparison.csv of a Table I folder on Warp, recomputed from its
+  trials and the reference trials (``comparisons``: (NAME, reference trials, its controllers));
+  returns NAME -> (the README table rows, each row's normal p) and NAME -> the changes."""
   from statistics import NormalDist
 
-  trials, text, flat = _study_folder(WARP, 6)
-  assert set(trials.backend) == {"mjx-warp"} and (trials.contact_overflow_steps == 0).all()
-  assert (trials.status != "diverged").all()
-  same = pd.read_parquet(WARP / "c_same_commit" / "trials.parquet")
-  assert set(same.backend) == {"mujoco"} and (same.trial < 100).all() and len(same) == 600
-  refs = {
-    "seed": pd.read_parquet(ROOT / "analysis/results/table1_seed/data/trials.parquet"),
-    "chen2015": pd.read_parquet(RESULTS / "data" / "trials.parquet"),
-  }
-  comparisons = [
-    ("seed_vs_committed", refs["seed"], ["seed"]),
-    ("chen2015_vs_committed", refs["chen2015"], ["chen2015"]),
-    ("vs_c_same_commit", same, ["chen2015", "seed"]),
-  ]
   fmt = {"time_s": "{:.1f}", "path_efficiency": "{:.3f}", "angular_error_deg": "{:.1f}"}
   fmt["success_rate"] = "{:.3f}"
   all_rows, rels = {}, {}
   for name, ref_all, controllers in comparisons:
-    table = pd.read_csv(WARP / "engines" / name / "engine_comparison.csv")
+    table = pd.read_csv(folder / "engines" / name / "engine_comparison.csv")
     assert len(table) == 12 * len(controllers) and set(table.backend) == {"mjx-warp"}
     assert list(dict.fromkeys(table.controller)) == controllers
     rows, ps, rels[name] = [], [], []
@@ -1723,6 +1772,33 @@ def test_warp_table1_engine_comparison_recomputes_from_both_engines_trials():
         f"{'**yes**' if low > 0 or high < 0 else 'no'} |"
       )
     all_rows[name] = (rows, ps)
+  return all_rows, rels
+
+
+@pytest.mark.skipif(not (WARP / "data" / "trials.parquet").is_file(), reason="no Warp study")
+def test_warp_table1_engine_comparison_recomputes_from_both_engines_trials():
+  """analysis/results/table1_warp/: its three engine_comparison.csv and every row of its README
+  tables, recomputed from the Warp trials and the C-engine trials (the committed seed cells of
+  table1_seed and chen2015 cells of table1; the same commit's 100 seeds per point in
+  c_same_commit), and the README's counts of CIs that exclude 0, the smallest p, its Holm bound,
+  the rows equal on both engines and the Welch pass counts of the comparison tables."""
+  import json
+
+  trials, text, flat = _study_folder(WARP, 6)
+  assert set(trials.backend) == {"mjx-warp"} and (trials.contact_overflow_steps == 0).all()
+  assert (trials.status != "diverged").all()
+  same = pd.read_parquet(WARP / "c_same_commit" / "trials.parquet")
+  assert set(same.backend) == {"mujoco"} and (same.trial < 100).all() and len(same) == 600
+  refs = {
+    "seed": pd.read_parquet(ROOT / "analysis/results/table1_seed/data/trials.parquet"),
+    "chen2015": pd.read_parquet(RESULTS / "data" / "trials.parquet"),
+  }
+  comparisons = [
+    ("seed_vs_committed", refs["seed"], ["seed"]),
+    ("chen2015_vs_committed", refs["chen2015"], ["chen2015"]),
+    ("vs_c_same_commit", same, ["chen2015", "seed"]),
+  ]
+  all_rows, rels = _comparison_rows(WARP, trials, comparisons)
   for row in [r for rows, _ in all_rows.values() for r in rows]:
     assert row in text, row
   committed = all_rows["seed_vs_committed"][0] + all_rows["chen2015_vs_committed"][0]
@@ -1817,3 +1893,74 @@ def test_warp_table1_engine_comparison_recomputes_from_both_engines_trials():
     f"agrees in {len(same_rows) - sum('**yes**' in r for r in same_rows)} of {len(same_rows)}",
   ):
     assert fragment in main, fragment
+
+
+WARP_H100 = ROOT / "analysis" / "results" / "table1_warp_h100"
+
+
+@pytest.mark.skipif(not (WARP_H100 / "data" / "trials.parquet").is_file(), reason="no H100 run")
+def test_warp_table1_on_the_h100_recomputes_from_its_trials_the_c_engines_and_the_h200s():
+  """analysis/results/table1_warp_h100/: its three engine_comparison.csv and every row of its
+  README tables, recomputed from its trials, the committed C-engine trials and the H200 run's;
+  the counts of CIs that exclude 0, the smallest p and the Holm bound; and the wall, compile and
+  group times it quotes, from its provenance and the call's log."""
+  import json
+  import re
+
+  trials, text, flat = _study_folder(WARP_H100, 6)
+  assert set(trials.backend) == {"mjx-warp"} and (trials.contact_overflow_steps == 0).all()
+  assert (trials.status != "diverged").all()
+  prov = json.loads((WARP_H100 / "data" / "provenance.json").read_text())
+  assert prov["device"]["kind"] == "NVIDIA H100 80GB HBM3" and prov["compile_groups"] == 3
+  h200 = pd.read_parquet(WARP / "data" / "trials.parquet")
+  comparisons = [
+    (
+      "seed_vs_committed",
+      pd.read_parquet(ROOT / "analysis/results/table1_seed/data/trials.parquet"),
+      ["seed"],
+    ),
+    ("chen2015_vs_committed", pd.read_parquet(RESULTS / "data" / "trials.parquet"), ["chen2015"]),
+    ("vs_h200", h200, ["chen2015", "seed"]),
+  ]
+  all_rows, rels = _comparison_rows(WARP_H100, trials, comparisons)
+  for row in [r for rows, _ in all_rows.values() for r in rows]:
+    assert row in text, row
+  committed = all_rows["seed_vs_committed"][0] + all_rows["chen2015_vs_committed"][0]
+  ps = all_rows["seed_vs_committed"][1] + all_rows["chen2015_vs_committed"][1]
+  worst = 100 * max(abs(x) for k in ("seed_vs_committed", "chen2015_vs_committed") for x in rels[k])
+  moved = sum("**yes**" in r for r in committed)
+  assert f"**{len(committed) - moved} of the {len(committed)} CIs include 0.**" in flat
+  assert f"The smallest p is {min(ps):.3f}, and no mean moves by more than {worst:.1f} %" in flat
+  rows, ps = all_rows["vs_h200"]
+  moved = sorted(p for r, p in zip(rows, ps, strict=True) if "**yes**" in r)
+  assert f"**{len(rows) - len(moved)} of the {len(rows)} CIs include 0.**" in flat
+  quoted = ", ".join(f"{p:.2g}" for p in moved[:-1]) + f" and {moved[-1]:.2g}"
+  assert f"the four have p = {quoted}, all above the {0.05 / len(rows):.4f}" in flat
+  assert len(moved) == 4 and min(ps) > 0.05 / len(rows)
+  assert f"none moves by more than {100 * max(abs(x) for x in rels['vs_h200']):.1f} %" in flat
+  # the wall, the compile and the groups
+  h200_wall = json.loads((WARP / "data" / "provenance.json").read_text())["wall_s"]
+  log = (ROOT / "analysis/results/benchmarks/s22/log.txt").read_text(encoding="utf-8")
+  ends = [
+    int(x)
+    for x in re.findall(
+      r"table1: (?:2000|4000|6000)/6000 trials written \(\d+ in part \d+\), (\d+) s", log
+    )
+  ]
+  assert (
+    f"the 6,000 trials ran in {prov['wall_s']:.0f} s of wall time, {prov['compile_s']:.0f} s"
+    in flat
+  )
+  assert f"where the H200's six groups took {h200_wall:.0f} s" in flat
+  assert f"{prov['wall_s']:.0f} s, {prov['wall_s'] / 60:.0f}× too slow" in flat
+  assert f"ended at {ends[0]}, {ends[1]} and {ends[2]} s" in flat
+  spans = [ends[0], ends[1] - ends[0], ends[2] - ends[1]]
+  assert f"{spans[0]}, {spans[1]} and {spans[2]} s for the circle, the triangle" in flat
+  assert (
+    "at most " + ", ".join(f"{x / 60:.1f}" for x in spans[:2]) + f" and {spans[2] / 60:.1f} ms"
+    in flat
+  )
+  shrunk = re.findall(r"mjx-warp pool: 2000 -> 256 slots \((\d+) in use", log)
+  assert f"with {shrunk[0]}, {shrunk[1]} and {shrunk[2]} trials still running" in flat
+  timeouts = trials[trials.status == "timeout"].groupby("object_shape").size()
+  assert len(timeouts) == 3  # every group ran to a timeout

@@ -756,8 +756,10 @@ def test_readme_warp_benchmark_recomputes_from_the_session18_calls():
   assert {r["device"] for r in h100 + h200 if r["backend"] != "mjx-warp"} == {"16 CPU threads"}
   text = readme_between("The GPU engine is now MJX's Warp backend", "Reproduce:")
   md = (BENCH / "summary.md").read_text(encoding="utf-8")
-  md = flat(md[md.index("## Latest:") : md.index("## Session 17:")])
+  md = flat(md[md.index("## Session 18:") : md.index("## Session 17:")])
   summary = json.loads((BENCH / "summary.json").read_text())
+  # session 18's H100 keys, at the top until session 22's call replaced them
+  summary = dict(summary["previous"]["h100_session18"], previous=summary["previous"])
   s17 = summary["previous"]["h200_session17"]
 
   def case(rows, n):
@@ -789,7 +791,7 @@ def test_readme_warp_benchmark_recomputes_from_the_session18_calls():
     assert f"| {card} | {n} | {sizes} | {steps} {ratios}" in md, (card, n)
   assert_quoted(text, readme_rows)
 
-  # summary.json: the H100 at the top, this session's H200 under previous
+  # summary.json: the H100 (now under previous), this session's H200 under previous
   _, top, full, _ = case(h100, 20)
   assert summary["card"] == "NVIDIA H100 80GB HBM3" and summary["backend"] == "mjx-warp"
   assert summary["robot_steps_per_s_20"] == top["robot_steps_per_s"]
@@ -827,9 +829,6 @@ def test_readme_warp_benchmark_recomputes_from_the_session18_calls():
     [
       f"look {_x(s17['ratio_vs_cpu'])} faster at 20 robots",
       f"the host CPU the lead is {lead}",
-      f"missed ({_m(best['H100', 20])} and {_x(summary['ratio_vs_cpu'])} on the H100; "
-      f"{best['H200', 100] / best['H200', 5]:.2f} and {s17['table1_1000_wall_s']:.0f} s on the "
-      "H200)",
     ],
   )
   # graphs off (H100): the printed rows beside the captured ones of the same call
@@ -1650,3 +1649,183 @@ def test_seed_path_sampling_figures_come_from_its_csv():
   )
   readme = flat((ROOT / "README.md").read_text(encoding="utf-8"))
   assert "lowers it by under 1 point (`analysis/results/table1_seed/path_sampling/`)" in readme
+
+
+def test_benchmarks_session22_figures_recompute_from_the_calls():
+  """BENCHMARKS.md's twenty-second-session entry and summary.json's top keys, from the calls'
+  bench JSONs, kernel profile, log and the studies they wrote (Table I on the H100, density
+  on Warp), and the size folder in progress."""
+  import io
+  import tarfile
+
+  d = BENCH / "s22"
+  text = (ROOT / "BENCHMARKS.md").read_text(encoding="utf-8")
+  text = flat(
+    text[text.index("## 2026-12-22 (twenty-second") : text.index("## 2026-12-22 (twenty-first")]
+  )
+  log = (d / "log.txt").read_text(encoding="utf-8")
+
+  def rows(name):
+    bench = json.loads((d / name).read_text())
+    assert bench["provenance"]["device"]["kind"] == "NVIDIA H100 80GB HBM3"
+    warp = [r for r in bench["rows"] if r["backend"] == "mjx-warp"]
+    assert warp and all(r["contact_overflow_steps"] == 0 for r in warp)
+    return bench["rows"]
+
+  key = lambda r: (r["backend"], r["program"], r["solver"], r["n_robots"], r["batch"])  # noqa: E731
+  mixed = {key(r): r["ms_per_physics_step"] for r in rows("bench_mixed.json")}
+  pairs = [
+    (
+      mixed["mjx-warp", "seed+chen2015", "newton:8", 20, b],
+      mixed["mjx-warp", "seed", "newton:8", 20, b],
+    )
+    for b in (1024, 2048, 16384)
+  ]
+  kb = {(r["n_robots"], r["solver"]): r["ms_per_physics_step"] for r in rows("kernels_bench.json")}
+  prof = {
+    (c["n_robots"], c["solver"]): c for c in json.loads((d / "kernels.json").read_text())["cases"]
+  }
+  hessian = ("_update_gradient_init_h", "_update_gradient_cholesky", "_update_gradient_JTDAJ")
+
+  def share(c, prefix=hessian):
+    return 100 * sum(k["share"] for k in c["kernels"] if k["kernel"].startswith(prefix))
+
+  big = prof[100, "newton:8"]
+  full = {key(r): r["robot_steps_per_s"] for r in rows("bench_full.json")}
+  ms = {key(r): r["ms_per_physics_step"] for r in rows("bench_full.json")}
+  w = lambda n, s="newton:8", b=16384: full["mjx-warp", "seed", s, n, b]  # noqa: E731
+  c20 = full["mujoco", "seed", "newton:8", 20, 64]
+  s18 = json.loads((BENCH / "summary.json").read_text())["previous"]["h100_session18"]
+  t1 = json.loads((ROOT / "analysis/results/table1_warp_h100/data/provenance.json").read_text())
+  dens = json.loads((ROOT / "analysis/results/density_warp/data/provenance.json").read_text())
+  ends = [
+    int(x)
+    for x in re.findall(
+      r"table1: (?:2000|4000|6000)/6000 trials written \(\d+ in part \d+\), (\d+) s", log
+    )
+  ]
+  assert len(ends) == 3 and ends[-1] == round(t1["wall_s"])
+  assert log.count("mjx-warp pool: 2000 -> 256 slots") == 3
+  assert_quoted(
+    text,
+    [
+      f"**{t1['wall_s']:.1f} s** wall, {t1['compile_s']:.1f} s of it compiling, the three groups "
+      f"ending at {ends[0]}, {ends[1]} and {ends[2]} s",
+      f"a step took at most {ends[0] / 60:.1f}, {(ends[1] - ends[0]) / 60:.1f} and "
+      f"{(ends[2] - ends[1]) / 60:.1f} ms",
+      f"**{pairs[0][0]:.2f} ms a physics step against {pairs[0][1]:.2f} at 1,024 arenas, "
+      f"{pairs[1][0]:.2f} against {pairs[1][1]:.2f} at 2,048, {pairs[2][0]:.1f} against "
+      f"{pairs[2][1]:.1f} at 16,384** "
+      + "("
+      + ", ".join(f"{100 * (a / b - 1):+.0f} %" for a, b in pairs[:2])
+      + f", {100 * (pairs[2][0] / pairs[2][1] - 1):+.0f} %)",
+      f"at 100 robots (nv {big['nv']}) the Hessian's kernels take **{share(big):.1f} % of the "
+      f"kernel time** (its blocked Cholesky alone "
+      f"{share(big, '_update_gradient_cholesky_blocked_sparse'):.1f} %), against "
+      f"{share(prof[5, 'newton:8']):.1f} % at 5 robots",
+      f"**{kb[100, 'cg:30']:.1f} ms with CG 30 against {kb[100, 'newton:8']:.1f} ms with "
+      "Newton 8** "
+      f"at 100 robots, but {kb[5, 'cg:30']:.2f} against {kb[5, 'newton:8']:.2f} ms at 5 robots "
+      f"and {kb[20, 'cg:30']:.2f} against {kb[20, 'newton:8']:.2f} at 20",
+      f"finished in **{dens['sessions'][-1]['wall_s']:.1f} s**",
+      f"({dens['wall_s']:.0f} s over three calls of two sessions)",
+      f"**{_m(w(5))} robot-steps/s at 5 robots, {_m(w(20))} at 20 and {_m(w(100))} at 100** "
+      f"(16,384 arenas; {ms['mjx-warp', 'seed', 'newton:8', 5, 16384]:.2f}, "
+      f"{ms['mjx-warp', 'seed', 'newton:8', 20, 16384]:.1f} and "
+      f"{ms['mjx-warp', 'seed', 'newton:8', 100, 16384]:.0f} ms a step)",
+      f"100 robots run at **{w(100) / w(5):.2f}×** the rate of 5",
+      f"({_m(c20)} at 20 robots) Warp is **{_x(w(20) / c20)}**",
+      f"11 % below session 18's at 256 ({_m(s18['cpu_baseline_robot_steps_per_s_20'])})",
+      f"the same Warp row is {_x(w(20) / s18['cpu_baseline_robot_steps_per_s_20'])}",
+      f"**{_m(w(100, 'cg:30'))} robot-steps/s at 100 robots** "
+      f"({ms['mjx-warp', 'seed', 'cg:30', 100, 16384]:.1f} ms a step, "
+      f"{_x(w(100, 'cg:30') / w(100))} Newton's rate), {_m(w(20, 'cg:30'))} at 20 and "
+      f"{_m(w(5, 'cg:30'))} at 5",
+      f"100 robots under CG run at {w(100, 'cg:30') / w(5):.2f}× the rate of 5 under Newton",
+      f"CG 30 is no faster at 100 robots ({_m(full['mujoco', 'seed', 'cg:30', 100, 64])} "
+      f"against {_m(full['mujoco', 'seed', 'newton:8', 100, 64])})",
+    ],
+  )
+  assert 1 - c20 / s18["cpu_baseline_robot_steps_per_s_20"] == pytest.approx(0.11, abs=0.005)
+  assert s18["cpu_baseline_robot_steps_per_s_20"] / c20 == pytest.approx(1.13, abs=0.005)
+  assert all(
+    full["mujoco", "seed", "cg:30", n, 64] < full["mujoco", "seed", "newton:8", n, 64]
+    for n in (5, 20)
+  )
+  # summary.json's top keys: this call's Newton rows and the Table I run
+  summary = json.loads((BENCH / "summary.json").read_text())
+  assert (
+    summary["robot_steps_per_s_20"] == w(20) and summary["cpu_baseline_robot_steps_per_s_20"] == c20
+  )
+  assert summary["ratio_vs_cpu"] == pytest.approx(w(20) / c20)
+  assert "at 256 arenas was 13 % faster" in summary["note"]
+  assert summary["robot_steps_per_s_by_n"] == {str(n): w(n) for n in (5, 20, 100)}
+  assert (
+    summary["table1_1000_wall_s"] == t1["wall_s"] and summary["card"] == "NVIDIA H100 80GB HBM3"
+  )
+  assert summary["cg_30"]["robot_steps_per_s_by_n"] == {str(n): w(n, "cg:30") for n in (5, 20, 100)}
+  # the README's benchmark paragraph
+  assert_quoted(
+    readme_between("The GPU engine is now MJX's Warp backend", "Reproduce:"),
+    [
+      f"{_m(w(20))} robot-steps/s at 20 robots, {_x(w(20) / c20)} the C engine, 100 robots at "
+      f"{w(100) / w(5):.2f}× the rate of 5 ({_m(w(100))} against {_m(w(5))}), and Table I in "
+      f"{t1['wall_s']:.0f} s",
+      f"makes {_m(w(100, 'cg:30'))} robot-steps/s at 100 robots on the H100, "
+      f"{_x(w(100, 'cg:30') / w(100))} Newton's rate",
+      "its means the C engine's: 24 of 24 paired CIs include 0",
+    ],
+  )
+  # summary.md's latest section: a row per robot count and solver, and the targets
+  md = (BENCH / "summary.md").read_text(encoding="utf-8")
+  md = flat(md[md.index("## Latest:") : md.index("## Session 18:")])
+  bench = rows("bench_full.json")
+  for n in (5, 20, 100):
+    for solver in ("newton:8", "cg:30"):
+      warp = [
+        r
+        for r in bench
+        if r["backend"] == "mjx-warp" and (r["n_robots"], r["solver"]) == (n, solver)
+      ]
+      top = max(warp, key=lambda r: r["robot_steps_per_s"])
+      c, phys = (full[b, "seed", solver, n, 64] for b in ("mujoco", "mujoco-physics"))
+      sizes = "; ".join(
+        f"{'**' if r is top else ''}{_m(r['robot_steps_per_s'])}{'**' if r is top else ''} "
+        f"({r['batch']:,})"
+        for r in warp
+      )
+      steps = "; ".join(f"{r['ms_per_physics_step']:.3g}" for r in warp)
+      row = f"| {n} | {solver} | {sizes} | {steps} | {_m(c)} | {_m(phys)} | "
+      assert row + f"{_x(top['robot_steps_per_s'] / c)} |" in md, row
+  assert_quoted(
+    md,
+    [
+      f"**{t1['wall_s']:.0f} s** (6,000 trials",
+      f"| {_m(w(20))} at 16,384 arenas | missed, {1e8 / w(20):.1f}× short |",
+      f"| {_x(w(20) / c20)} the C engine with the controller (64 arenas; "
+      f"{_x(w(20) / s18['cpu_baseline_robot_steps_per_s_20'])} against",
+      f"| {_m(w(100))} / {_m(w(5))} = {w(100) / w(5):.2f} with Newton 8; {_m(w(100, 'cg:30'))} / "
+      f"{_m(w(5))} = {w(100, 'cg:30') / w(5):.2f} with CG 30",
+      f"| {t1['wall_s']:.0f} s | missed, {t1['wall_s'] / 60:.0f}× |",
+      f"Newton's Hessian ({share(prof[100, 'newton:8']):.1f} % of the kernel time at 1,024 arenas",
+      f"({_m(c20)} against {_m(s18['cpu_baseline_robot_steps_per_s_20'])} at 20 robots)",
+    ],
+  )
+  # the size folder in progress
+  with tarfile.open(d / "size_in_progress.tgz") as tar:
+    names = tar.getnames()
+    parts = [n for n in names if re.fullmatch(r"size/parts/part-\d+\.parquet", n)]
+    written = sum(len(pd.read_parquet(io.BytesIO(tar.extractfile(n).read()))) for n in parts)
+    (inflight,) = [n for n in names if "inflight" in n]
+    flight = np.load(io.BytesIO(tar.extractfile(inflight).read()))
+    times = np.unique(flight["physics.time"])
+  assert written + len(flight["trial"]) == 14000
+  assert_quoted(
+    text,
+    [
+      f"**{written:,} trials written, {len(flight['trial']):,} checkpointed in flight** (all at "
+      f"{times[0]:.1f} s of simulated time, so {600 - times[0]:.0f} s from their timeout)",
+      f"({(600 - times[0]) * 100:,.0f} steps of {len(flight['trial']):,} arenas)",
+    ],
+  )
+  assert len(times) == 1
