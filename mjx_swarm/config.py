@@ -35,6 +35,16 @@ from mjx_swarm import shapes
 # registry (``controller.POLICIES`` loads those modules from it; config itself loads no jax).
 # tests/test_controller.py checks that the modules on disk are this list.
 CONTROLLERS = ("seed", "chen2015")
+# MuJoCo's constraint solvers a scenario may choose, and the iterations each runs when
+# solver_iterations is 0: the counts the physics checks pass with (BENCHMARKS.md, the
+# twenty-first session: Newton 8 and CG 30 pass them all, CG 20 fails three).
+SOLVER_ITERATIONS = {"newton": 8, "cg": 30}
+SOLVERS = tuple(SOLVER_ITERATIONS)
+# Fields added after sweep results were committed. A scenario holding such a field's default
+# hashes (``Scenario.hashed``, the sweep's point and fingerprint hashes) as it did before the
+# field existed, so committed folders and in-flight checkpoints still resume; add each new
+# field whose default keeps the old physics here.
+HASHED_OFF_DEFAULT = ("solver", "solver_iterations")
 # The real arena layout is not in the sources: the default is chosen, and sweeps/arena.toml
 # measures its effect.
 ARENA_SOURCE = "[assumed] layout: not in [chen15]; README Arena, sweeps/arena.toml"
@@ -387,6 +397,24 @@ class Scenario:
     "the contact_overflow_steps column",
     kind="static",
   )
+  solver: str = _var(
+    "newton",
+    "",
+    doc="MuJoCo's constraint solver: newton (the default, every study's) or cg (no "
+    "Hessian: on an H100 5.3x newton's rate at 100 robots, slower at 5 and 20; it moved 3 of "
+    "18 Table I means on the C engine, so a study that uses it needs its own comparison)",
+    choices=SOLVERS,
+    kind="static",
+  )
+  solver_iterations: int = _var(
+    0,
+    "iterations",
+    0,
+    200,
+    "solver iterations per physics step, all run (tolerance 0); 0: the count the physics "
+    "checks pass with, newton 8 or cg 30",
+    kind="static",
+  )
   # --- beyond the dissertation: obstacles, moving goal, faults, sensor noise,
   # random convex objects. Every mechanism is off by default, and off it leaves the simulation
   # bit-identical to before (tests/test_beyond.py). Probabilities are per robot per control step.
@@ -541,6 +569,20 @@ class Scenario:
   @property
   def noise(self) -> bool:
     return any(getattr(self, n) > 0 for n in NOISE_FIELDS)
+
+  @property
+  def solver_steps(self) -> int:
+    """The solver's iterations per physics step: ``solver_iterations``, or its checked count."""
+    return self.solver_iterations or SOLVER_ITERATIONS[self.solver]
+
+  def hashed(self) -> dict[str, Any]:
+    """The fields a sweep's hashes cover: every field, less those of ``HASHED_OFF_DEFAULT``
+    while at their default (so a scenario hashes as it did before they existed)."""
+    row = dataclasses.asdict(self)
+    for name in HASHED_OFF_DEFAULT:
+      if row[name] == FIELDS[name].default:
+        del row[name]
+    return row
 
   def static_key(self) -> tuple:
     """The fields that change compiled code: points sharing it share one compile."""

@@ -62,6 +62,10 @@ class Static:
   # model's structure, so models whose meshes differ cannot share one batch (or program).
   meshes: tuple = ()
   ray_angles: tuple = RAY_ANGLES  # proximity rays (config.proximity_layout)
+  # The constraint solver and its iterations per step (config's solver, solver_steps): model
+  # options every engine compiles in, so arenas of two solvers never share a batch.
+  solver: str = "newton"
+  solver_steps: int = config.SOLVER_ITERATIONS["newton"]
 
   @property
   def is_circle(self) -> bool:
@@ -154,6 +158,8 @@ def static_of(s: config.Scenario, n_slots: int) -> Static:
     noise=s.noise,
     meshes=_meshes(s),
     ray_angles=RAY_LAYOUTS[s.proximity_layout],
+    solver=s.solver,
+    solver_steps=s.solver_steps,
   )
 
 

@@ -217,7 +217,8 @@ def _inset(poly: np.ndarray, d: float) -> np.ndarray:
   return np.array(out)
 
 
-SOLVER_ITERATIONS = 8  # Newton iterations per step (fixed: tolerance 0)
+SOLVER_ITERATIONS = config.SOLVER_ITERATIONS["newton"]  # per step (fixed: tolerance 0)
+_MJ_SOLVER = {"newton": "Newton", "cg": "CG"}  # config.SOLVERS as MJCF spells them
 LS_ITERATIONS = 20  # line-search steps per Newton iteration (12 breaks padding exactness)
 
 
@@ -318,8 +319,8 @@ def build_xml(s: config.Scenario, n_slots: int) -> str:
   return f"""<mujoco model="mjx_swarm_arena">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{s.dt_s:.9g}" integrator="Euler" cone="elliptic" impratio="10"
-          solver="Newton" iterations="{SOLVER_ITERATIONS}" ls_iterations="{LS_ITERATIONS}"
-          tolerance="0"/>
+          solver="{_MJ_SOLVER[s.solver]}" iterations="{s.solver_steps}"
+          ls_iterations="{LS_ITERATIONS}" tolerance="0"/>
   <default><geom contype="0" conaffinity="0"/></default>
   <custom><numeric name="max_contact_points" data="{contact_budget(s, n_slots)}"/></custom>
   {assets}

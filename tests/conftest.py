@@ -1,7 +1,7 @@
 """Shared fixtures: tiny arenas so the suite runs in minutes on two CPU cores."""
 
+import dataclasses
 import os
-import re
 
 import pytest
 
@@ -21,14 +21,9 @@ def _solver_override() -> None:
 
   name, iters = bench.parse_solver(raw)
   build = scene.build_xml
-  option = re.compile(r'solver="Newton" iterations="\d+"')
 
-  def build_xml(s, n_slots):
-    xml = build(s, n_slots)
-    n = scene.SOLVER_ITERATIONS if iters is None else iters
-    out = option.sub(f'solver="{"CG" if name == "cg" else "Newton"}" iterations="{n}"', xml)
-    assert out != xml or (name == "newton" and iters in (None, scene.SOLVER_ITERATIONS)), raw
-    return out
+  def build_xml(s, n_slots):  # the scenario's own solver variables, as a study would set them
+    return build(dataclasses.replace(s, solver=name, solver_iterations=iters or 0), n_slots)
 
   scene.build_xml = build_xml
 

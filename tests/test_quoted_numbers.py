@@ -1752,6 +1752,11 @@ def test_benchmarks_session22_figures_recompute_from_the_calls():
     full["mujoco", "seed", "cg:30", n, 64] < full["mujoco", "seed", "newton:8", n, 64]
     for n in (5, 20)
   )
+  # the solver variable's doc quotes the CG row
+  from mjx_swarm import config
+
+  doc = config.FIELDS["solver"].metadata["doc"]
+  assert f"{w(100, 'cg:30') / w(100):.1f}x newton's rate at 100 robots" in doc
   # summary.json's top keys: this call's Newton rows and the Table I run
   summary = json.loads((BENCH / "summary.json").read_text())
   assert (

@@ -791,3 +791,73 @@ def test_a_sigterm_dropped_by_a_finaliser_still_stops_the_sweep(tmp_path):
   finally:
     sweep.chunk._STOP.clear()
   assert list((tmp_path / "out" / "parts").glob(sweep.INFLIGHT))  # in flight, checkpointed
+
+
+def test_the_solver_variable_builds_each_engines_model_and_splits_compile_groups():
+  """``solver`` and ``solver_iterations`` set the arena's MJCF option (the C engine's and MJX's
+  model), 0 iterations meaning the count the physics checks pass with; a sweep over the solver
+  has one compile group per solver on every engine, and its points hash apart."""
+  import mujoco
+
+  def opt(**kw):
+    m = scene_model(config.make(**kw))
+    return m.opt.solver, m.opt.iterations
+
+  from mjx_swarm import scene
+
+  def scene_model(s):
+    return scene.build_model(s, s.n_robots)
+
+  assert opt() == (mujoco.mjtSolver.mjSOL_NEWTON, 8)
+  assert opt(solver="cg") == (mujoco.mjtSolver.mjSOL_CG, 30)
+  assert opt(solver="cg", solver_iterations=12) == (mujoco.mjtSolver.mjSOL_CG, 12)
+  assert opt(solver_iterations=5) == (mujoco.mjtSolver.mjSOL_NEWTON, 5)
+  sw = sweep.parse(
+    {"name": "solvers", "seed": 0, "trials": 1, "axes": {"solver": ["newton", "cg"]}}
+  )
+  for backend in ("mujoco", "mjx", "mjx-warp"):
+    assert len(sweep.groups(sw, backend)) == 2, backend
+  hashes = {sweep.point_hash(sw, p.point_id, "mujoco") for p in sw.points}
+  assert len(hashes) == 2
+  with pytest.raises(config.ScenarioError, match=r"solver: 'pgs' is not one of \['newton', 'cg'\]"):
+    config.make(solver="pgs")
+  with pytest.raises(sweep.SweepError, match="solver"):
+    sweep.parse({"name": "bad", "seed": 0, "trials": 1, "axes": {"solver": ["newton", "pgs"]}})
+
+
+def test_a_new_variable_at_its_default_keeps_the_committed_hashes():
+  """``Scenario.hashed`` leaves out the variables added after results were committed
+  (``config.HASHED_OFF_DEFAULT``) while at their default, so the committed Warp runs of Table I
+  and density still have this code's fingerprints, and the size study in progress (BENCHMARKS.md,
+  twenty-second session) still resumes: its parts and checkpoints have this code's point hashes.
+  A value off the default hashes apart."""
+  import io
+  import json
+  import tarfile
+
+  root = Path(__file__).resolve().parent.parent
+  res = root / "analysis" / "results"
+  if not (res / "benchmarks/s22/size_in_progress.tgz").is_file():
+    pytest.skip("no committed results")
+  for folder, name in (("table1_warp_h100", "table1"), ("density_warp", "density")):
+    prov = json.loads((res / folder / "data" / "provenance.json").read_text())
+    sw = sweep.load(root / "sweeps" / f"{name}.toml", trials=prov["trials_per_point"])
+    assert sw.fingerprint("mjx-warp") == prov["sweep_hash"], folder
+  size = sweep.load(root / "sweeps" / "size.toml")
+  with tarfile.open(res / "benchmarks/s22/size_in_progress.tgz") as tar:
+    pairs = set()
+    for n in tar.getnames():
+      raw = io.BytesIO(tar.extractfile(n).read()) if n.startswith("size/parts/") else None
+      if raw is not None and n.endswith(".parquet"):
+        t = pd.read_parquet(raw, columns=["point_id", "point_hash"])
+        pairs |= set(zip(t.point_id.tolist(), t.point_hash.tolist(), strict=True))
+      elif raw is not None and n.endswith(".npz"):
+        z = np.load(raw)
+        pairs |= set(zip(z["point_id"].tolist(), z["point_hash"].tolist(), strict=True))
+  assert {pid for pid, _ in pairs} == {p.point_id for p in size.points}
+  assert all(h == sweep.point_hash(size, pid, "mjx-warp") for pid, h in pairs)
+  s = config.make()
+  assert not set(config.HASHED_OFF_DEFAULT) & set(s.hashed())
+  assert s.hashed() == {k: v for k, v in dataclasses.asdict(s).items() if k in s.hashed()}
+  moved = dataclasses.replace(s, solver="cg")
+  assert moved.hashed()["solver"] == "cg" and "solver_iterations" not in moved.hashed()

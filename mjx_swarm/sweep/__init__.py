@@ -82,9 +82,11 @@ again; a file whose trials have all finished or been checkpointed again since is
 at the next run, and the rest once the sweep is complete. A trial longer than one job's time
 limit (a 600 s trial is 60,000 MJX steps) thus finishes over several jobs. A trial's
 result does not depend on its chunk, so the chunk plan of a resumed run may differ. If the sweep
-changed (its resolved hash: every point's full scenario, trials, seed, n_slots, backend), the run
-is refused unless ``--restart`` (discard old results) or ``--force`` (keep the finished trials
-whose scenario, seed and backend are still those of the new sweep, and run the rest) is given.
+changed (its resolved hash: every point's full scenario, trials, seed, n_slots, backend; a
+variable added after results were committed, ``config.HASHED_OFF_DEFAULT``, counts only off its
+default, so adding one keeps every earlier sweep's hashes), the run is refused unless
+``--restart`` (discard old results) or ``--force`` (keep the finished trials whose scenario,
+seed and backend are still those of the new sweep, and run the rest) is given.
 A second run into a folder that a running sweep holds is refused (``run_sweep``).
 ``--points P,Q`` runs only those points (the table then holds their trials alone); the same
 command without it later runs the rest, so a sweep can be split by point over several jobs.

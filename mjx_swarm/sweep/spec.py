@@ -96,7 +96,7 @@ class Sweep:
         dict(
           point_id=p.point_id,
           values=_jsonable(p.values),
-          scenario=_jsonable(dataclasses.asdict(p.scenario)),
+          scenario=_jsonable(p.scenario.hashed()),
         )
         for p in self.points
       ],
@@ -337,7 +337,7 @@ def point_hash(sweep: Sweep, point_id: int, backend: str) -> str:
   s = sweep.points[point_id].scenario
   return _hash(
     dict(
-      scenario=_jsonable(dataclasses.asdict(s)),
+      scenario=_jsonable(s.hashed()),
       seed=sweep.seed,
       n_slots=sweep.slots(point_id, backend),
       backend=backend,
