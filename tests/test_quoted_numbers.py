@@ -1752,6 +1752,15 @@ def test_benchmarks_session22_figures_recompute_from_the_calls():
     full["mujoco", "seed", "cg:30", n, 64] < full["mujoco", "seed", "newton:8", n, 64]
     for n in (5, 20)
   )
+  # the README's bench paragraph quotes the merge's cost and the Hessian's share
+  lo, hi = sorted(round(100 * (a / b - 1)) for a, b in pairs)[:: len(pairs) - 1]
+  assert_quoted(
+    flat((ROOT / "README.md").read_text(encoding="utf-8")),
+    [
+      f"(+{lo} to +{hi} % a step on an H100, BENCHMARKS.md)",
+      f"Hessian ({share(big):.0f} % of the kernel time on an H100",
+    ],
+  )
   # the solver variable's doc quotes the CG row
   from mjx_swarm import config
 

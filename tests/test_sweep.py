@@ -660,6 +660,22 @@ def test_dt_convergence_repeats_table1_with_half_the_timestep():
     assert dataclasses.replace(q.scenario, dt_s=p.scenario.dt_s) == p.scenario
 
 
+def test_robots_cg_repeats_the_robot_count_experiment_under_cg():
+  """The CG twin of robots.toml pairs with it trial by trial: the same points in the same
+  order and the same seed, so every trial seed is robots.toml's; only the solver differs, and
+  it compiles as its own group (one per solver) on the MJX engines."""
+  root = Path(__file__).resolve().parents[1] / "sweeps"
+  newton, cg = sweep.load(root / "robots.toml"), sweep.load(root / "robots_cg.toml")
+  assert len(newton.points) == len(cg.points) and cg.trials == newton.trials
+  assert (cg.seed, cg.n_slots) == (newton.seed, newton.n_slots)
+  for p, q in zip(newton.points, cg.points, strict=True):
+    assert p.point_id == q.point_id and p.scenario.solver == "newton"
+    assert (q.scenario.solver, q.scenario.solver_steps) == ("cg", 30)
+    assert dataclasses.replace(q.scenario, solver="newton") == p.scenario
+  assert sweep.groups(newton, "mjx-warp")[0].static.solver == "newton"
+  assert [g.static.solver for g in sweep.groups(cg, "mjx-warp")] == ["cg"]
+
+
 def test_provenance_names_the_commit_that_ran_not_the_one_at_the_end(tmp_path, monkeypatch):
   """A sweep that starts at one commit and is written after the checkout moved on records the
   commit it started from, at the top and in its session, and lists the sessions' commits."""
