@@ -1964,3 +1964,62 @@ def test_warp_table1_on_the_h100_recomputes_from_its_trials_the_c_engines_and_th
   assert f"with {shrunk[0]}, {shrunk[1]} and {shrunk[2]} trials still running" in flat
   timeouts = trials[trials.status == "timeout"].groupby("object_shape").size()
   assert len(timeouts) == 3  # every group ran to a timeout
+
+
+CG = ROOT / "analysis" / "results" / "robots_cg"
+
+
+@pytest.mark.skipif(not (CG / "data" / "trials.parquet").is_file(), reason="no CG comparison")
+def test_cg_against_newton_at_100_robots_recomputes_from_both_solvers_trials():
+  """analysis/results/robots_cg/: the two solvers' trials are the same point and seeds at one
+  commit, differing only in the solver; its engine_comparison.csv and every row of its README
+  table, recomputed from them; and the outcome counts and wall times it quotes."""
+  import json
+
+  cg, newton = (pd.read_parquet(CG / d / "trials.parquet") for d in ("data", "newton"))
+  prov = {d: json.loads((CG / d / "provenance.json").read_text()) for d in ("data", "newton")}
+  assert prov["data"]["git_commit"] == prov["newton"]["git_commit"]
+  assert prov["data"]["git_commit"].startswith("d1e1081") and not prov["data"]["git_dirty"]
+  assert set(cg.solver) == {"cg"} and set(newton.solver) == {"newton"}
+  assert (cg.solver_iterations == 0).all() and (newton.solver_iterations == 0).all()
+  assert list(cg.seed) == list(newton.seed) and len(cg) == 50
+  for t in (cg, newton):
+    assert set(t.controller) == {"seed"} and set(t.n_robots) == {100} and set(t.point_id) == {8}
+  flat = " ".join((CG / "README.md").read_text(encoding="utf-8").split())
+  table = pd.read_csv(CG / "engines" / "cg_vs_newton" / "engine_comparison.csv")
+  assert len(table) == 4 and not table.moved.any()
+  for r in table.itertuples():
+    n, ma, mb, rel, (low, high) = _paired_rel(newton, cg, r.metric)
+    assert r.n == n
+    np.testing.assert_allclose([r.ref_mean, r.mean, r.rel_change], [ma, mb, rel], rtol=1e-9)
+    np.testing.assert_allclose([r.rel_ci_low, r.rel_ci_high], [low, high], atol=1e-12)
+    f = "{:.3f}" if r.metric in ("path_efficiency", "success_rate") else "{:.1f}"
+    row = (
+      f"| {r.metric} | {n} | {f.format(ma)} | {f.format(mb)} | "
+      f"{100 * rel:+.1f} [{100 * low:+.1f}, {100 * high:+.1f}] | no |"
+    )
+    assert row in flat, row
+  m = newton.merge(cg, on="seed", suffixes=("_n", "_c"))
+  same = int((m.status_n == m.status_c).sum())
+  both = int(((m.status_n == "success") & (m.status_c == "success")).sum())
+  out = int(((m.status_n == "timeout") & (m.status_c == "timeout")).sum())
+  assert f"{same} of the 50 seeds end with the same outcome" in flat
+  assert f"({both} succeed under both, {out} time out under both)" in flat
+  won = [int((t.status == "success").sum()) for t in (newton, cg)]
+  assert f"on success ({won[0]} and {won[1]} of 50)" in flat
+  step = int(((m.status_n == m.status_c) & ((m.time_s_n - m.time_s_c).abs() < 1e-3)).sum())
+  assert f"and {step} of the 50 seeds end the same way at the same step" in flat
+  timeouts = [int((t.status == "timeout").sum()) for t in (newton, cg)]
+  assert f"{timeouts[0]} and {timeouts[1]} of them ran to the 600 s timeout" in flat
+  assert f"Newton's ran in {prov['newton']['wall_s']:.0f} s" in flat
+  assert f"CG's ran in {prov['data']['wall_s']:.0f} s" in flat
+  e = table.set_index("metric")
+  t, a, p = e.loc["time_s"], e.loc["angular_error_deg"], e.loc["path_efficiency"]
+  assert f"the time's CI spans ±{50 * (t.rel_ci_high - t.rel_ci_low):.0f} %" in flat
+  assert f"the angular error's −{-100 * a.rel_ci_low:.0f} % to +{100 * a.rel_ci_high:.0f} %" in flat
+  assert f"(+{100 * p.rel_change:.1f} %, CI ±{50 * (p.rel_ci_high - p.rel_ci_low):.1f} %)" in flat
+  spans = f"±{50 * (t.rel_ci_high - t.rel_ci_low):.0f} %"
+  main = _main_readme_between("`sweeps/robots_cg.toml` is the robot-count", "At an interrupt")
+  assert f"but the time's CI spans {spans}." in main
+  bench = " ".join((ROOT / "BENCHMARKS.md").read_text(encoding="utf-8").split())
+  assert f"but 50 seeds bound the time only to {spans}." in bench
