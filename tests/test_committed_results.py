@@ -1739,10 +1739,13 @@ def _paired_rel(ref: pd.DataFrame, other: pd.DataFrame, metric: str):
   return len(a), ma, mb, rel, (rel - 1.959963984540054 * se, rel + 1.959963984540054 * se)
 
 
-def _comparison_rows(folder: Path, trials: pd.DataFrame, comparisons) -> tuple[dict, dict]:
+def _comparison_rows(
+  folder: Path, trials: pd.DataFrame, comparisons, text: str
+) -> tuple[dict, dict]:
   """Each engines/NAME/engine_comparison.csv of a Table I folder on Warp, recomputed from its
-  trials and the reference trials (``comparisons``: (NAME, reference trials, its controllers));
-  returns NAME -> (the README table rows, each row's normal p) and NAME -> the changes."""
+  trials and the reference trials (``comparisons``: (NAME, reference trials, its controllers)),
+  each as a row of the README ``text``; returns NAME -> (the rows, each row's normal p) and
+  NAME -> the changes."""
   from statistics import NormalDist
 
   fmt = {"time_s": "{:.1f}", "path_efficiency": "{:.3f}", "angular_error_deg": "{:.1f}"}
@@ -1771,6 +1774,8 @@ def _comparison_rows(folder: Path, trials: pd.DataFrame, comparisons) -> tuple[d
         f"{100 * rel:+.1f} [{100 * low:+.1f}, {100 * high:+.1f}] | "
         f"{'**yes**' if low > 0 or high < 0 else 'no'} |"
       )
+    for row in rows:
+      assert row in text, row
     all_rows[name] = (rows, ps)
   return all_rows, rels
 
@@ -1798,9 +1803,7 @@ def test_warp_table1_engine_comparison_recomputes_from_both_engines_trials():
     ("chen2015_vs_committed", refs["chen2015"], ["chen2015"]),
     ("vs_c_same_commit", same, ["chen2015", "seed"]),
   ]
-  all_rows, rels = _comparison_rows(WARP, trials, comparisons)
-  for row in [r for rows, _ in all_rows.values() for r in rows]:
-    assert row in text, row
+  all_rows, rels = _comparison_rows(WARP, trials, comparisons, text)
   committed = all_rows["seed_vs_committed"][0] + all_rows["chen2015_vs_committed"][0]
   ps = all_rows["seed_vs_committed"][1] + all_rows["chen2015_vs_committed"][1]
   rows = committed
@@ -1922,9 +1925,7 @@ def test_warp_table1_on_the_h100_recomputes_from_its_trials_the_c_engines_and_th
     ("chen2015_vs_committed", pd.read_parquet(RESULTS / "data" / "trials.parquet"), ["chen2015"]),
     ("vs_h200", h200, ["chen2015", "seed"]),
   ]
-  all_rows, rels = _comparison_rows(WARP_H100, trials, comparisons)
-  for row in [r for rows, _ in all_rows.values() for r in rows]:
-    assert row in text, row
+  all_rows, rels = _comparison_rows(WARP_H100, trials, comparisons, text)
   committed = all_rows["seed_vs_committed"][0] + all_rows["chen2015_vs_committed"][0]
   ps = all_rows["seed_vs_committed"][1] + all_rows["chen2015_vs_committed"][1]
   worst = 100 * max(abs(x) for k in ("seed_vs_committed", "chen2015_vs_committed") for x in rels[k])
