@@ -69,7 +69,9 @@ PROBE_SPEED_M_S = 0.1  # approach speed of the calibration's impact
 
 def _impact_probe(dt: float) -> mujoco.MjModel:
   """A sphere on a slide joint that hits a fixed box head on (no gravity), under the arena's
-  integrator and solver; its contact's solref is set per evaluation (`_rebound`)."""
+  integrator and its default solver (Newton 8, for a CG arena too: the restitution checks pass
+  under CG 30 with this calibration, BENCHMARKS.md); its contact's solref is set per
+  evaluation (`_rebound`)."""
   return mujoco.MjModel.from_xml_string(f"""<mujoco><option timestep="{dt:.9g}" gravity="0 0 0"
     integrator="Euler" cone="elliptic" impratio="10" solver="Newton"
     iterations="{SOLVER_ITERATIONS}" ls_iterations="{LS_ITERATIONS}" tolerance="0"/>
