@@ -16,7 +16,6 @@ import os
 import time
 
 import jax
-import mujoco
 import numpy as np
 
 from mjx_swarm import config, rollout
@@ -39,23 +38,22 @@ def _scenario(n_robots: int, **kw) -> config.Scenario:
   return config.make(n_robots=n_robots, timeout_s=1e5, **{**extra, **kw})
 
 
-SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}
-
-
 def parse_solver(text: str) -> tuple[str, int | None]:
-  """``--solver``: "newton" or "cg", optionally ":N" iterations (default: the arena's).
+  """``--solver``: a name of ``config.SOLVERS``, optionally ":N" iterations (default: the
+  solver's checked count, the scenario's ``solver_iterations`` = 0).
 
   Raises:
     ValueError: naming the allowed values.
   """
+  hi = config.FIELDS["solver_iterations"].metadata["hi"]
   name, _, iters = str(text).strip().lower().partition(":")
   n = None
   if iters:
     n = int(iters) if iters.isdigit() else 0
-  if name not in SOLVERS or (n is not None and n < 1):
+  if name not in config.SOLVERS or (n is not None and not 1 <= n <= hi):
     raise ValueError(
-      f"--solver: {text!r} is not a solver; allowed: {' or '.join(SOLVERS)}, optionally with "
-      "':N' iterations (N >= 1), e.g. cg:30"
+      f"--solver: {text!r} is not a solver; allowed: {' or '.join(config.SOLVERS)}, optionally "
+      f"with ':N' iterations (1 <= N <= {hi}), e.g. cg:30"
     )
   return name, n
 
@@ -65,29 +63,23 @@ def _prepare(n_robots: int, n_arenas: int, mixed: bool = False, **kw):
   compile group of every controller (``controller.mixed``), its arenas still running the
   scenario's controller, so that the physics is the same and a row's difference from the
   one-controller row is the other policies' cost. ``solver`` (a keyword, ``parse_solver``'s
-  pair): the models' constraint solver and iterations instead of the arena's Newton (a bench
-  setting only: it changes the physics, which the physics checks judge, BENCHMARKS.md)."""
+  pair): the scenario's ``solver`` and ``solver_iterations`` instead of its default Newton."""
   import dataclasses
 
   solver = kw.pop("solver", None)
+  if solver is not None:
+    kw.update(solver=solver[0], solver_iterations=solver[1] or 0)
   s = _scenario(n_robots, **kw)
   prep = rollout.prepare([s] * n_arenas, [rollout.trial_seed(0, 0, i) for i in range(n_arenas)])
   if mixed:
     both = dataclasses.replace(prep.static, controller=config.CONTROLLERS)
     prep = dataclasses.replace(prep, static=both)
-  if solver is not None:
-    name, iters = solver
-    for m in prep.models:
-      m.opt.solver = SOLVERS[name]
-      m.opt.iterations = m.opt.iterations if iters is None else iters
   return s, prep
 
 
 def _solver(prep) -> str:
-  """A row's ``solver``: the models' constraint solver and iterations, e.g. "newton:8"."""
-  m = prep.models[0]
-  name = next((k for k, v in SOLVERS.items() if v == m.opt.solver), str(m.opt.solver))
-  return f"{name}:{m.opt.iterations}"
+  """A row's ``solver``: its constraint solver and iterations, e.g. "newton:8"."""
+  return f"{prep.static.solver}:{prep.static.solver_steps}"
 
 
 def _program(prep) -> str:
@@ -425,9 +417,8 @@ def summarize(rows: list[dict], ceil: dict | None, table1_wall_s: float | None =
   """The issue's summary keys from bench rows (and the ceilings, for the floor): of the rows
   whose program holds one controller and whose solver is the arena's (``--mixed`` and other
   ``--solver`` rows are beside them, not in them)."""
-  from mjx_swarm import scene
-
-  shipped = f"newton:{scene.SOLVER_ITERATIONS}"  # --solver rows are beside them too
+  default = config.Scenario()
+  shipped = f"{default.solver}:{default.solver_steps}"  # --solver rows are beside them too
   rows = [
     r for r in rows if "+" not in r.get("program", "") and r.get("solver", shipped) == shipped
   ]

@@ -135,7 +135,7 @@ def test_summary_keeps_to_rows_of_one_controller():
   assert with_mixed["robot_steps_per_s_20"] == 20.0 and with_mixed["ratio_vs_cpu"] == 10.0
 
 
-@pytest.mark.parametrize("text", ["foo", "cg:0", "cg:x", "newton:-1", "pgs"])
+@pytest.mark.parametrize("text", ["foo", "cg:0", "cg:x", "newton:-1", "pgs", "cg:201"])
 def test_a_bad_solver_is_refused_naming_the_allowed_values(text, capsys):
   with pytest.raises(SystemExit) as e:
     cli.main(["bench", "--solver", f"newton,{text}", "--out", "unused"])
@@ -149,3 +149,23 @@ def test_solver_names_parse_to_the_solver_and_its_iterations():
 
   assert bench.parse_solver("cg:30") == ("cg", 30)
   assert bench.parse_solver(" Newton ") == ("newton", None)
+
+
+def test_a_bench_solver_is_the_scenarios_solver_variables():
+  """``--solver`` rows run the scenario's own ``solver`` and ``solver_iterations`` (the model
+  every engine builds, and the batch's compile group), and name them in the row."""
+  import mujoco
+
+  from mjx_swarm import bench
+
+  for pair, want, steps in [
+    (None, mujoco.mjtSolver.mjSOL_NEWTON, 8),
+    (("cg", None), mujoco.mjtSolver.mjSOL_CG, 30),
+    (("cg", 12), mujoco.mjtSolver.mjSOL_CG, 12),
+    (("newton", 5), mujoco.mjtSolver.mjSOL_NEWTON, 5),
+  ]:
+    kw = {} if pair is None else {"solver": pair}
+    s, prep = bench._prepare(3, 2, **kw)
+    assert (s.solver_steps, prep.static.solver_steps) == (steps, steps)
+    assert all((m.opt.solver, m.opt.iterations) == (want, steps) for m in prep.models)
+    assert bench._solver(prep) == f"{s.solver}:{steps}"

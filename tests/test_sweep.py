@@ -815,14 +815,11 @@ def test_the_solver_variable_builds_each_engines_model_and_splits_compile_groups
   has one compile group per solver on every engine, and its points hash apart."""
   import mujoco
 
-  def opt(**kw):
-    m = scene_model(config.make(**kw))
-    return m.opt.solver, m.opt.iterations
-
   from mjx_swarm import scene
 
-  def scene_model(s):
-    return scene.build_model(s, s.n_robots)
+  def opt(**kw):
+    m = scene.build_model(config.make(**kw))
+    return m.opt.solver, m.opt.iterations
 
   assert opt() == (mujoco.mjtSolver.mjSOL_NEWTON, 8)
   assert opt(solver="cg") == (mujoco.mjtSolver.mjSOL_CG, 30)

@@ -97,9 +97,8 @@ def register(sub) -> None:
     default=None,
     metavar="NAME[:N],...",
     help="time every case with each of these constraint solvers (newton or cg, N iterations; "
-    "default: the arena's Newton 8), from the same warm states: a bench setting, for the "
-    "physics checks to judge (MJX_SWARM_TEST_SOLVER runs them with one); each row records "
-    "its solver",
+    "default: the count the physics checks pass with, Newton 8 or CG 30: the scenario's "
+    "solver and solver_iterations), from the same warm states; each row records its solver",
   )
   p.add_argument(
     "--kernels",
