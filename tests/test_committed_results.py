@@ -458,6 +458,7 @@ STUDIES = {
 }
 STUDIES["density_warp"] = STUDIES["density"]  # the same file at 1,000 per point on Warp
 STUDIES["size_warp"] = STUDIES["size"]
+STUDIES["robots_warp"] = STUDIES["robots"]  # robots_cg.toml (robots.toml under CG) on Warp
 WORDS = {"+": "rises", "-": "falls", "0": "shows no trend", "U": "falls, then rises"}
 
 
@@ -619,13 +620,11 @@ def _warp_study(name: str) -> tuple[Path, pd.DataFrame, pd.DataFrame, dict, str]
   return d, w, c, prov, " ".join((d / "README.md").read_text(encoding="utf-8").split())
 
 
-def _warp_success_against_c(d: Path, flat: str) -> pd.DataFrame:
-  """A Warp study's comparison with the C engine (its engines/vs_c_engine/engine_comparison.csv,
+def _warp_success_against_c(d: Path, flat: str, sub: str = "vs_c_engine") -> pd.DataFrame:
+  """A Warp study's comparison with the C engine (its engines/{sub}/engine_comparison.csv,
   indexed by controller and metric), after checking the pooled success rates its README
   quotes."""
-  e = pd.read_csv(d / "engines" / "vs_c_engine" / "engine_comparison.csv").set_index(
-    ["controller", "metric"]
-  )
+  e = pd.read_csv(d / "engines" / sub / "engine_comparison.csv").set_index(["controller", "metric"])
   r = {ctl: e.loc[(ctl, "success_rate")] for ctl in ("seed", "chen2015")}
   ch, se = (
     (f"{100 * r[k]['mean']:.1f} %", f"{100 * r[k]['ref_mean']:.1f} %") for k in ("chen2015", "seed")
@@ -738,6 +737,110 @@ def test_size_on_warp_readme_recomputes_from_its_trials_and_the_c_engines():
   assert f"all 1,000 trials per point ({len(w):,}) on the GPU engine, one H100, " in main
   assert f"{prov['wall_s']:.0f} s over two sessions;" in main
   assert f"none of the {len(big):,} trials at 0.8 and 1 m succeeds" in main
+
+
+def test_robots_on_warp_readme_recomputes_from_its_trials_and_the_c_engines():
+  """analysis/results/robots_warp/README.md: each session's trials (provenance), both
+  comparisons with the C engine (Newton at 20 per point, CG at 100 robots: their
+  engine_comparison.csv, and the paired outcomes and per-point Fisher tests recomputed from the
+  trials), every number of its reading, and the main README's paragraph."""
+  from scipy.stats import fisher_exact
+
+  d, w, c, prov, flat = _warp_study("robots")
+  runs = [s["trials_run"] for s in prov["sessions"]]
+  commits = [s["git_commit"][:7] for s in prov["sessions"]]
+  assert sum(runs) == len(w) == 18000 and commits == ["5c1fa9e"] + ["9ce652b"] * 3 + ["eb85b80"] * 2
+  assert f"{runs[0]:,} trials at code 5c1fa9e" in flat
+  assert f"then {runs[1]:,}, {runs[2]:,} and {runs[3]:,} at code 9ce652b" in flat
+  assert f"then {runs[4]:,} and {runs[5]:,} at code eb85b80" in flat
+  assert all(s["device"]["kind"] == "NVIDIA H100 80GB HBM3" for s in prov["sessions"])
+  assert prov["compile_groups"] == 1 and prov["n_slots"] == 100 and "one compile group" in flat
+  assert set(w.solver) == {"cg"} and "solver" not in c  # robots/ predates the variable: Newton
+  assert (w.contact_overflow_steps == 0).all() and (w.status != "diverged").all()
+  # against the C engine under Newton, paired by seed
+  e = _warp_success_against_c(d, flat, "vs_c_engine_newton")
+  assert not e.moved.any()
+  pair = c.merge(w, on=["point_id", "trial"], suffixes=("_c", "_w"))
+  assert len(pair) == len(c) == 360 and (pair.seed_c == pair.seed_w).all()
+  same = int((pair.status_c == pair.status_w).sum())
+  assert f"{same} of the {len(pair)} paired trials end with the same outcome" in flat
+  p = {}
+  for (ctl, n), a in w.groupby(["controller", "n_robots"]):
+    b = c[(c.controller == ctl) & (c.n_robots == n)]
+    k, m = int(a.success.sum()), int(b.success.sum())
+    p[ctl, n] = (fisher_exact([[k, len(a) - k], [m, len(b) - m]]).pvalue, k, m, len(b))
+  assert len(p) == 18 and min(v[0] for v in p.values()) >= 0.05
+  (ctl, n), (low, k, m, nb) = min(p.items(), key=lambda kv: kv[1][0])
+  assert (
+    f"the smallest p is {low:.2g}, `{ctl}` at {n} robots: {k} of 1,000 against {m} of {nb})" in flat
+  )
+  # against the C engine under CG at 100 robots
+  cg = pd.read_parquet(ROOT / "analysis" / "results" / "robots_cg" / "data" / "trials.parquet")
+  e = pd.read_csv(d / "engines" / "vs_c_engine_cg" / "engine_comparison.csv")
+  assert not e.moved.any() and set(e.controller) == {"seed"}
+  pair = cg.merge(w, on=["point_id", "trial"], suffixes=("_c", "_w"))
+  assert len(pair) == 50 and (pair.seed_c == pair.seed_w).all() and set(pair.n_robots_w) == {100}
+  kc, kw = int(pair.success_c.sum()), int(pair.success_w.sum())
+  both = int((pair.success_c & pair.success_w).sum())
+  same = int((pair.status_c == pair.status_w).sum())
+  assert kc == kw and f"{kc} of 50 succeed on each engine ({both} on both; {same} of the" in flat
+  # the reading
+  ok = w[w.success]
+  won = w.groupby(["controller", "n_robots"]).success.sum()
+  few = w[w.n_robots <= 2]
+  assert not few.success.any() and f"(0 of the {len(few):,} trials at 1 and 2)" in flat
+  from mjx_swarm import config
+
+  need = _pushers(config.make(object_shape="circle"))
+  assert need == 3 and f"needs {need} robots pushing at once" in flat
+  assert f"(`seed` {won['seed', 5]} / 1000, `chen2015` {won['chen2015', 5]} / 1000)" in flat
+  t = ok.groupby(["controller", "n_robots"]).time_s.mean()
+  assert t["seed"].idxmin() == 50
+  assert (
+    f"({t['seed', 10]:.1f} s to {t['seed', 50]:.1f} s) and rises again to 100 "
+    f"({t['seed', 100]:.1f} s)" in flat
+  )
+  s10 = won["seed"].loc[10:]
+  assert f"its success stays at {s10.min()}–{s10.max()} of 1,000 from 10 robots up" in flat
+  opt = pd.read_csv(d / "scalability_optimum.csv").set_index("controller")
+  assert opt.loc["seed", "n_robots"] == 50 and opt.loc["chen2015", "n_robots"] == 75
+  o = opt.loc["seed"]
+  assert f"{o.time_s_mean:.1f} s, 95 % CI {o.time_s_ci_low:.1f}–{o.time_s_ci_high:.1f} s" in flat
+  small = c[(c.controller == "seed") & (c.n_robots == 100)]
+  assert f"({int(small.success.sum())} / {len(small)} there)" in flat
+  assert (
+    f"from {won['seed', 50]} at 50 to {won['seed', 75]} at 75 and {won['seed', 100]} at 100" in flat
+  )
+
+  def at_wall(ctl, n):
+    return int((w[(w.controller == ctl) & (w.n_robots == n)].final_x_m <= -1.79).sum())
+
+  assert f"in {at_wall('seed', 50)}, {at_wall('seed', 75)} and {at_wall('seed', 100)} of" in flat
+  ae = ok.groupby(["controller", "n_robots"]).angular_error_deg.mean()
+  assert ae["seed"].idxmin() == 10 and ae["chen2015"].idxmin() == 5
+  assert f"({ae['seed', 10]:.1f}° to {ae['seed', 100]:.1f}° at 100)" in flat
+  ch = won["chen2015"]
+  assert (
+    f"from {ch[10]} / 1000 at 10 robots to {ch[30]} at 30, {ch[50]} at 50, {ch[75]} at 75 and "
+    f"{ch[100]} at 100" in flat
+  )
+  walls = ", ".join(str(at_wall("chen2015", n)) for n in (20, 30, 50, 75))
+  assert f"in {walls} and {at_wall('chen2015', 100)} of 1,000 trials at 20, 30, 50, 75" in flat
+  push = 100 * w[w.controller == "chen2015"].groupby("n_robots").share_push_to_goal.mean()
+  shares = ", ".join(f"{push[n]:.0f}" for n in (20, 30, 50, 75))
+  assert f"spend {shares} and {push[100]:.0f} % of their time pushing" in flat
+  assert ch.idxmax() == 10 and f"By success its best count is 10 ({ch[10]} of 1,000)" in flat
+  assert f"lowest mean time is at 75 robots ({t['chen2015', 75]:.1f} s), but over {ch[75]}" in flat
+  pe = 100 * ok.groupby(["controller", "n_robots"]).path_efficiency.mean()
+  assert f"`seed` ({pe['seed'].min():.1f}–{pe['seed'].max():.1f} % from 10 robots up)" in flat
+  assert f"({pe['chen2015', 5]:.1f} % at 5 to {pe['chen2015', 75]:.1f} % at 75)" in flat
+  main = _main_readme_between("**The robot-count experiment**", "![the robot-count experiment]")
+  assert f"all 1,000 trials per point ({len(w):,}) on the GPU engine, one H100, " in main
+  assert f"{prov['wall_s']:.0f} s over three sessions;" in main
+  assert f"minimum at 50 robots ({t['seed', 50]:.1f} s)" in main
+  assert f"it succeeds in {s10.min()} to {s10.max()} of 1,000 trials from 10 robots up" in main
+  assert f"from {ch[10]} of 1,000 at 10 robots to {ch[50]} at 50, {ch[75]} at 75 and none" in main
+  assert ch[100] == 0 and f"({at_wall('chen2015', 100)} of 1,000 trials end there)" in main
 
 
 COURSE = ROOT / "analysis" / "results" / "obstacle_course"

@@ -420,6 +420,15 @@ def readme_between(start: str, end: str) -> str:
   return flat(text[i : text.index(end, i)])
 
 
+def bench_entry(session: str) -> str:
+  """BENCHMARKS.md's entry of the `session` (its heading's "(twenty-fifth session)"), from its
+  heading to the next entry's, flattened."""
+  text = (ROOT / "BENCHMARKS.md").read_text(encoding="utf-8")
+  start = re.search(rf"^## [^\n]*\({session} session\)", text, re.M).start()
+  end = text.find("\n## ", start + 1)
+  return flat(text[start : end if end >= 0 else len(text)])
+
+
 def assert_quoted(text: str, fragments: list[str]) -> None:
   for fragment in fragments:
     assert flat(fragment) in text, fragment
@@ -1240,10 +1249,7 @@ def test_benchmarks_session19_arena_figures_recompute_from_the_calls():
   figures, from s19's log, its two trial files and analysis/results/arena/data."""
   d = BENCH / "s19"
   log = (d / "log.txt").read_text(encoding="utf-8")
-  text = (ROOT / "BENCHMARKS.md").read_text(encoding="utf-8")
-  text = flat(
-    text[text.index("## 2026-12-22 (nineteenth") : text.index("## 2026-12-21 (eighteenth")]
-  )
+  text = bench_entry("nineteenth")
   gpu = pd.read_parquet(d / "arena_gpu_before_fix.parquet")
   cpu = pd.read_parquet(d / "arena_cpu_after_fix.parquet")
   c = pd.read_parquet(ARENA / "data" / "trials.parquet")
@@ -1409,10 +1415,7 @@ def test_benchmarks_session21_figures_recompute_from_the_bench():
   from mjx_swarm import sweep
 
   d = BENCH / "cpu_s21"
-  text = (ROOT / "BENCHMARKS.md").read_text(encoding="utf-8")
-  text = flat(
-    text[text.index("## 2026-12-22 (twenty-first") : text.index("## 2026-12-22 (twentieth")]
-  )
+  text = bench_entry("twenty-first")
   bench = json.loads((d / "bench.json").read_text())
   assert bench["provenance"]["device"]["platform"] == "cpu"
   rows = {(r["backend"], r["program"], r["batch"]): r for r in bench["rows"]}
@@ -1486,10 +1489,7 @@ def test_benchmarks_session21_cg_table1_pairs_recompute():
   intervals that exclude 0, from the 600 trials."""
   from scipy import stats
 
-  text = (ROOT / "BENCHMARKS.md").read_text(encoding="utf-8")
-  text = flat(
-    text[text.index("## 2026-12-22 (twenty-first") : text.index("## 2026-12-22 (twentieth")]
-  )
+  text = bench_entry("twenty-first")
   t = pd.read_parquet(BENCH / "cpu_s21" / "cg_table1.parquet")
   n = t[t.solver == "newton:8"].set_index(["point_id", "trial"]).sort_index()
   c = t[t.solver == "cg:30"].set_index(["point_id", "trial"]).sort_index()
@@ -1540,10 +1540,7 @@ def test_benchmarks_session20_figures_recompute_from_the_calls():
 
   d = BENCH / "s20"
   log = (d / "log.txt").read_text(encoding="utf-8")
-  text = (ROOT / "BENCHMARKS.md").read_text(encoding="utf-8")
-  text = flat(
-    text[text.index("## 2026-12-22 (twentieth") : text.index("## 2026-12-22 (nineteenth")]
-  )
+  text = bench_entry("twentieth")
   bench = json.loads((d / "bench_default.json").read_text())
   assert bench["provenance"]["device"]["kind"] == "NVIDIA H100 80GB HBM3"
   rows = {r["batch"]: r for r in bench["rows"] if r["backend"] == "mjx-warp"}
@@ -1672,10 +1669,7 @@ def test_benchmarks_session22_figures_recompute_from_the_calls():
   on Warp), and the size folder in progress."""
 
   d = BENCH / "s22"
-  text = (ROOT / "BENCHMARKS.md").read_text(encoding="utf-8")
-  text = flat(
-    text[text.index("## 2026-12-22 (twenty-second") : text.index("## 2026-12-22 (twenty-first")]
-  )
+  text = bench_entry("twenty-second")
   log = (d / "log.txt").read_text(encoding="utf-8")
 
   def rows(name):
@@ -1859,10 +1853,7 @@ def test_benchmarks_session23_figures_recompute_from_the_calls():
   new one beside, and the robot-count folder in progress."""
 
   d = BENCH / "s23"
-  text = (ROOT / "BENCHMARKS.md").read_text(encoding="utf-8")
-  text = flat(
-    text[text.index("## 2026-12-22 (twenty-third") : text.index("## 2026-12-22 (twenty-second")]
-  )
+  text = bench_entry("twenty-third")
   log = (d / "log.txt").read_text(encoding="utf-8")
   res = ROOT / "analysis" / "results"
   size, shape, dens = (
@@ -1933,10 +1924,7 @@ def test_benchmarks_session24_figures_recompute_from_the_calls():
   and the faults study that ran beside it on the host's cores."""
 
   d = BENCH / "s24"
-  text = (ROOT / "BENCHMARKS.md").read_text(encoding="utf-8")
-  text = flat(
-    text[text.index("## 2026-12-25 (twenty-fourth") : text.index("## 2026-12-22 (twenty-third")]
-  )
+  text = bench_entry("twenty-fourth")
   log = (d / "log.txt").read_text(encoding="utf-8")
   import tarfile
 
@@ -1991,3 +1979,73 @@ def test_benchmarks_session24_figures_recompute_from_the_calls():
     ],
   )
   assert f"{len(flight['trial'])} trials in flight saved to inflight-000102.npz" in log
+
+
+def test_benchmarks_session25_figures_recompute_from_the_calls():
+  """BENCHMARKS.md's twenty-fifth-session entry, from the calls' log, the finished robot-count
+  study's sessions, the merge A/B's two folders, and the noise and faults studies that ran
+  beside them on the host's cores."""
+  d = BENCH / "s25"
+  text = bench_entry("twenty-fifth")
+  log = (d / "log.txt").read_text(encoding="utf-8")
+  results = ROOT / "analysis" / "results"
+
+  def prov(path):
+    return json.loads((path / "provenance.json").read_text())
+
+  robots = prov(results / "robots_warp" / "data")
+  mine = [s for s in robots["sessions"] if s["git_commit"].startswith("eb85b80")]
+  assert len(mine) == 2 and all(s["device"]["kind"] == "NVIDIA H100 80GB HBM3" for s in mine)
+  (n1, n2), (w1, w2) = ([s[k] for s in mine] for k in ("trials_run", "wall_s"))
+  assert robots["n_trials"] == 18000 and len(robots["sessions"]) == 6
+  assert f"robots_cg: {n2} trials in flight saved to inflight-000134.npz" in log
+  c = re.search(
+    r"robots_cg: 18000 trials \(\d+ run now, \d+ resumed\) on mjx-warp, compile (\S+) s", log
+  )
+  on, off = (prov(d / "merge_ab" / k) for k in ("on", "off"))
+  t_on, t_off = (pd.read_parquet(d / "merge_ab" / k / "trials.parquet") for k in ("on", "off"))
+  assert on["settings"] == {} and off["settings"].get("MJX_SWARM_MERGE_CONTROLLERS") in (
+    None,
+    "off",
+  )
+  pair = t_on.merge(t_off, on=["point_id", "trial"], suffixes=("_on", "_off"))
+  assert len(pair) == len(t_on) == len(t_off) == 500 and (pair.seed_on == pair.seed_off).all()
+  plans = re.findall(
+    r"sweep table1: .* to run in (\d+) chunk\(s\) on mjx-warp \(1 device\(s\)\), (\d+) compile", log
+  )
+  (ch_on, g_on), (ch_off, g_off) = plans
+  assert (int(g_on), int(g_off)) == (on["compile_groups"], off["compile_groups"])
+  noise = [
+    s for s in prov(results / "noise" / "data")["sessions"] if s["device"]["cpu_threads"] == 16
+  ]
+  faults = prov(results / "faults" / "data")["sessions"][-2:]
+  f_flight = int(re.search(r"faults: (\d+) trials in flight saved", log)[1])
+  (nn,) = noise
+  host = nn["trials_run"] + sum(s["trials_run"] for s in faults)
+  assert_quoted(
+    text,
+    [
+      f"**{n1 + n2:,} trials in {w1 + w2:.0f} s** of sweep wall time ({n1:,} in {w1:.0f} s, "
+      f"interrupted with {n2:,} in flight, then those {n2:,} in {w2:.0f} s, its compile {c[1]} s)",
+      f"**{robots['n_trials']:,} trials in {robots['wall_s']:.0f} s over six calls of three "
+      "sessions**",
+      f"**{off['wall_s']:.1f} s off ({ch_off} chunks, {g_off} compile groups, compile "
+      f"{off['compile_s']:.1f} s) against {on['wall_s']:.1f} s as shipped ({ch_on} chunk, {g_on} "
+      f"compile groups, compile {on['compile_s']:.1f} s), "
+      f"{off['wall_s'] / on['wall_s']:.2f}× faster**",
+      f"{int(t_on.success.sum())} and {int(t_off.success.sum())} of the 500 succeed, and "
+      f"{int((pair.status_on == pair.status_off).sum())} of the 500 end with the same outcome",
+      f"**{nn['trials_run']:,} trials in {nn['wall_s']:.0f} s**",
+      f"**{faults[0]['trials_run']:,} trials in {faults[0]['wall_s']:,.0f} s** before call 4 "
+      f"stopped it with {f_flight} in flight",
+      f"the last {faults[1]['trials_run'] - f_flight} ({faults[1]['trials_run']} in all) in "
+      f"{faults[1]['wall_s']:.0f} s",
+      f"ran {host:,} C-engine trials, {host - faults[1]['trials_run']:,} of them beside",
+      f"merging the controllers runs the Table I circle {off['wall_s'] / on['wall_s']:.2f}× faster",
+      f"robots under CG finished on the H100 ({robots['n_trials']:,} trials)",
+      f"worth {off['wall_s'] / on['wall_s']:.2f}× on the Table I circle, close to the "
+      f"{250 / 130:.1f}× predicted",
+    ],
+  )
+  assert faults[1]["git_commit"] == "unknown" and faults[0]["git_commit"].startswith("eb85b80")
+  assert "4800 trials (159 run now, 4641 resumed)" in log
