@@ -34,6 +34,8 @@ NOISE_AXES = (
   "noise_proximity_m",
 )
 ROBOTS_AXIS = "n_robots"
+# the mean time with every timed-out trial counted at its timeout (`scalability_table`)
+CAPPED_TIME = "time_capped_s"
 SIZE = "object_size_m"
 POLYGON_SHAPE = "random_polygon"
 POLYGON_AXES = ("object_polygon_n_vertices", "object_polygon_aspect")
@@ -205,7 +207,11 @@ def noise_table(
 def scalability_table(
   trials: pd.DataFrame, n_boot: int = stats.N_BOOT, seed: int = stats.SEED
 ) -> pd.DataFrame | None:
-  """Time, path efficiency, AE and success rate against n_robots, per controller and size.
+  """Time, path efficiency, AE and success rate against n_robots, per controller and size, and
+  `CAPPED_TIME`: the mean time with every timed-out trial counted at its timeout (its stored
+  time_s), over the trials that did not diverge. That is the restricted mean completion time, a
+  lower bound of the mean time to success, and it cannot be lowered by failing: a count whose
+  few successes are fast but whose other trials time out scores near the timeout there.
 
   Returns:
       One row per (controller, [shape], object_size_m, n_robots), or None unless n_robots
@@ -215,44 +221,67 @@ def scalability_table(
   if not _varies(subset, ROBOTS_AXIS):
     return None
   keys = _keys(subset, axis=ROBOTS_AXIS)
-  table = stats.summarize(subset, [*keys, ROBOTS_AXIS], stats.SHAPE_METRICS, n_boot, seed)
+  by = [*keys, ROBOTS_AXIS]
+  table = stats.summarize(subset, by, stats.SHAPE_METRICS, n_boot, seed)
+  ran = subset[subset["status"] != "diverged"]
+  capped = pd.DataFrame(
+    [
+      dict(
+        zip(by, key, strict=True),
+        **{f"{CAPPED_TIME}_{k}": v for k, v in stats.describe(g["time_s"], n_boot, seed).items()},
+      )
+      for key, g in ran.groupby(by, sort=True, dropna=False)
+    ],
+    columns=[*by, *(f"{CAPPED_TIME}_{k}" for k in stats.STATS)],
+  )
+  table = table.merge(capped, on=by, how="left")
   table = _curves_only(table, keys, ROBOTS_AXIS)
   return None if table.empty else table
 
 
 def scalability_optimum(table: pd.DataFrame) -> pd.DataFrame:
-  """The robot count of the lowest mean time per (controller, [shape], size).
+  """The robot count of the lowest mean time per (controller, [shape], size), over the
+  successful trials and with timeouts counted (`CAPPED_TIME`).
 
-  Among the counts with a successful trial; a tie goes to the fewer robots. at_edge: the
-  optimum is the smallest or largest count tried, so the true optimum may lie outside.
+  Over successes, among the counts with a successful trial; a tie goes to the fewer robots.
+  That mean is a survivor's where most trials fail (the few that succeed are the fast ones), so
+  the optimum with timeouts counted is given beside it (columns prefixed ``capped_``; the
+  same tie rule). at_edge: the optimum is the smallest or largest count tried, so the true
+  optimum may lie outside.
 
   Args:
       table: `scalability_table` output.
 
   Returns:
       One row per line: keys, n_robots, time_s_{mean, ci_low, ci_high, n}, success_rate_mean,
-      n_counts (counts tried), at_edge.
+      n_counts (counts tried), at_edge, then capped_n_robots, capped_time_s_{mean, ci_low,
+      ci_high, n}, capped_success_rate_mean and capped_at_edge.
   """
   keys = [c for c in table.columns[: list(table.columns).index(ROBOTS_AXIS)]]
   rows = []
   for _, line in table.groupby(keys, sort=True, dropna=False):
     line = line.sort_values(ROBOTS_AXIS)
-    timed = line[line["time_s_mean"].notna()]
-    if timed.empty:
-      continue
-    best = timed.loc[timed["time_s_mean"].idxmin()]
     counts = line[ROBOTS_AXIS]
-    row = {k: best[k] for k in keys}
-    row.update(
-      {
-        ROBOTS_AXIS: best[ROBOTS_AXIS],
-        **{f"time_s_{s}": best[f"time_s_{s}"] for s in ("mean", "ci_low", "ci_high", "n")},
-        "success_rate_mean": best["success_rate_mean"],
-        "n_counts": len(counts),
-        "at_edge": bool(best[ROBOTS_AXIS] in (counts.min(), counts.max())),
-      }
-    )
-    rows.append(row)
+    row = {}
+    for prefix, metric in (("", "time_s"), ("capped_", CAPPED_TIME)):
+      timed = line[line[f"{metric}_mean"].notna()]
+      if timed.empty:
+        break
+      best = timed.loc[timed[f"{metric}_mean"].idxmin()]
+      row.update({k: best[k] for k in keys})
+      row.update(
+        {
+          f"{prefix}{ROBOTS_AXIS}": best[ROBOTS_AXIS],
+          **{
+            f"{prefix}time_s_{s}": best[f"{metric}_{s}"] for s in ("mean", "ci_low", "ci_high", "n")
+          },
+          f"{prefix}success_rate_mean": best["success_rate_mean"],
+          **({"n_counts": len(counts)} if not prefix else {}),
+          f"{prefix}at_edge": bool(best[ROBOTS_AXIS] in (counts.min(), counts.max())),
+        }
+      )
+    else:
+      rows.append(row)
   return pd.DataFrame(rows)
 
 
@@ -568,11 +597,11 @@ def _rate_cell(frame: pd.DataFrame) -> list[str]:
   ]
 
 
-def _time_cell(frame: pd.DataFrame) -> list[str]:
+def _time_cell(frame: pd.DataFrame, prefix: str = "") -> list[str]:
   return [
     "–" if pd.isna(m) else f"{m:.1f} [{lo:.1f}, {hi:.1f}]"
     for m, lo, hi in zip(
-      frame["time_s_mean"], frame["time_s_ci_low"], frame["time_s_ci_high"], strict=True
+      *(frame[f"{prefix}time_s_{s}"] for s in ("mean", "ci_low", "ci_high")), strict=True
     )
   ]
 
@@ -665,9 +694,11 @@ def sections(
       "",
       "Time, path efficiency and AE (mean, 95% bootstrap CI over successful trials) and "
       "success rate against the robot count. The optimum is the count of lowest mean time "
-      "per line; *at edge*: it is the smallest or largest count tried, so the true optimum "
-      f"may lie outside. Tables: {table('scalability', scale)}, "
-      f"{table('scalability_optimum', optimum)}.",
+      "per line, over the successful trials and, beside it, with timeouts counted (every "
+      "timed-out trial at its timeout, over the trials that did not diverge: a count whose few "
+      "successes are fast but whose other trials time out is no optimum there); *at edge*: it "
+      "is the smallest or largest count tried, so the true optimum may lie outside. Tables: "
+      f"{table('scalability', scale)}, {table('scalability_optimum', optimum)}.",
       "",
       report_table(
         {
@@ -677,6 +708,12 @@ def sections(
           "successes": optimum["time_s_n"],
           "success rate (%)": [f"{100 * p:.1f}" for p in optimum["success_rate_mean"]],
           "at edge": optimum["at_edge"].map({True: "yes", False: "no"}),
+          "optimal robots, timeouts counted": optimum[f"capped_{ROBOTS_AXIS}"],
+          "time (s) [95% CI], timeouts counted": _time_cell(optimum, "capped_"),
+          "success rate (%), timeouts counted": [
+            f"{100 * p:.1f}" for p in optimum["capped_success_rate_mean"]
+          ],
+          "at edge, timeouts counted": optimum["capped_at_edge"].map({True: "yes", False: "no"}),
         }
       ),
     ]

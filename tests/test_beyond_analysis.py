@@ -182,6 +182,36 @@ def test_scalability_table_and_optimum_equal_independent_pandas():
   np.testing.assert_array_equal(optimum["n_robots"], best["n_robots"])
   np.testing.assert_allclose(optimum["time_s_mean"], best["time_s"], rtol=1e-12)
   assert optimum["at_edge"].all()  # two counts tried: either one is an edge
+  # with timeouts counted: every trial that did not diverge, a timeout at its time (600 s)
+  ran = trials[trials["status"] != "diverged"]
+  assert (ran.loc[ran["status"] == "timeout", "time_s"] == 600.0).all()
+  capped = ran.groupby(keys)["time_s"].agg(["mean", "size"]).reset_index()
+  np.testing.assert_allclose(table["time_capped_s_mean"], capped["mean"], rtol=1e-12)
+  np.testing.assert_array_equal(table["time_capped_s_n"], capped["size"])
+  best = capped.loc[capped.groupby(keys[:2])["mean"].idxmin()].reset_index(drop=True)
+  np.testing.assert_array_equal(optimum["capped_n_robots"], best["n_robots"])
+  np.testing.assert_allclose(optimum["capped_time_s_mean"], best["mean"], rtol=1e-12)
+
+
+def test_scalability_optimum_with_timeouts_counted_passes_over_a_survivors_count():
+  """A count whose one success is fast but whose other trials time out has the lowest mean
+  time over successes; with timeouts counted, the count where every trial succeeds wins."""
+  trials = make_trials([{"n_robots": r, "arena_width_m": 8.0} for r in (10, 50)])
+  few = trials["n_robots"] == 50
+  trials.loc[few, ["status", "success", "time_s"]] = ["timeout", False, 600.0]
+  first = trials.index[few & (trials["controller"] == "seed")][0]
+  trials.loc[first, ["status", "success", "time_s"]] = ["success", True, 50.0]
+  trials.loc[~few, ["status", "success", "time_s"]] = ["success", True, 200.0]
+  optimum = beyond.scalability_optimum(beyond.scalability_table(trials, N_BOOT))
+  seed = optimum.set_index("controller").loc["seed"]
+  assert (seed["n_robots"], seed["time_s_mean"], seed["time_s_n"]) == (50, 50.0, 1)
+  assert seed["success_rate_mean"] == pytest.approx(1 / few[trials["controller"] == "seed"].sum())
+  assert (seed["capped_n_robots"], seed["capped_time_s_mean"]) == (10, 200.0)
+  assert seed["capped_success_rate_mean"] == 1.0
+  assert seed["capped_time_s_n"] == (~few & (trials["controller"] == "seed")).sum()
+  # chen2015 has no success at 50: both optima are at 10
+  chen = optimum.set_index("controller").loc["chen2015"]
+  assert chen["n_robots"] == chen["capped_n_robots"] == 10
 
 
 def test_polygon_tables_pool_seeds():

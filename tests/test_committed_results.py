@@ -831,6 +831,19 @@ def test_robots_on_warp_readme_recomputes_from_its_trials_and_the_c_engines():
   assert f"spend {shares} and {push[100]:.0f} % of their time pushing" in flat
   assert ch.idxmax() == 10 and f"By success its best count is 10 ({ch[10]} of 1,000)" in flat
   assert f"lowest mean time is at 75 robots ({t['chen2015', 75]:.1f} s), but over {ch[75]}" in flat
+  capped = _capped_optima(w, ["controller"])
+  for ctl, (n, mean) in capped.items():
+    assert (opt.loc[ctl, "capped_n_robots"], opt.loc[ctl, "capped_time_s_mean"]) == (
+      n,
+      pytest.approx(mean),
+    )
+  assert capped["chen2015"][0] == 20 and capped["seed"][0] == 50
+  o = opt.loc["chen2015"]
+  assert (
+    f"its optimum is 20 robots ({o.capped_time_s_mean:.1f} s, 95 % CI "
+    f"{o.capped_time_s_ci_low:.1f}–{o.capped_time_s_ci_high:.1f} s), and `seed`'s stays at 50 "
+    f"({capped['seed'][1]:.1f} s)" in flat
+  )
   pe = 100 * ok.groupby(["controller", "n_robots"]).path_efficiency.mean()
   assert f"`seed` ({pe['seed'].min():.1f}–{pe['seed'].max():.1f} % from 10 robots up)" in flat
   assert f"({pe['chen2015', 5]:.1f} % at 5 to {pe['chen2015', 75]:.1f} % at 75)" in flat
@@ -1473,6 +1486,18 @@ def test_chen_avoid_readme_recomputes_from_its_trials_and_comparisons():
 SCALE = ROOT / "analysis" / "results" / "scalability"
 
 
+def _capped_optima(trials: pd.DataFrame, keys: list[str]) -> dict:
+  """Per line (keys), the robot count of the lowest mean time with every timed-out trial at
+  its stored time (its timeout), over the trials that did not diverge, and that mean."""
+  ran = trials[trials.status != "diverged"]
+  means = ran.groupby([*keys, "n_robots"]).time_s.mean()
+  out = {}
+  for key, line in means.groupby(level=list(range(len(keys)))):
+    best = line.idxmin()
+    out[key if len(keys) > 1 else key[0]] = (best[-1], line[best])
+  return out
+
+
 @pytest.mark.skipif(not (SCALE / "data" / "trials.parquet").is_file(), reason="no scalability")
 def test_scalability_readme_recomputes_from_its_trials():
   """analysis/results/scalability/: the trials per point and the points run (every count but
@@ -1516,6 +1541,27 @@ def test_scalability_readme_recomputes_from_its_trials():
   assert (
     f"`seed` is fastest at 100 robots ({mid.time_s_mean:.0f} s, "
     f"{mid.time_s_ci_low:.0f}–{mid.time_s_ci_high:.0f} s)" in flat
+  )
+  capped = _capped_optima(trials, ["controller", "object_size_m"])
+  lines = set(trials[trials.status == "success"].groupby(["controller", "object_size_m"]).groups)
+  assert set(opt.index) == lines  # a line without a success has no optimum
+  for key in lines:  # the file's capped_ columns, from the trials
+    n, mean = capped[key]
+    assert (opt.loc[key, "capped_n_robots"], opt.loc[key, "capped_time_s_mean"]) == (
+      n,
+      pytest.approx(mean),
+    )
+  (n4, t4), (_, c4), (n8, t8) = (
+    capped[k] for k in (("seed", 0.4), ("chen2015", 0.4), ("seed", 0.8))
+  )
+  assert (
+    n4 == capped["chen2015", 0.4][0]
+    and opt.loc[[("seed", 0.4), ("chen2015", 0.4)]].capped_success_rate_mean.eq(1).all()
+  )
+  assert (
+    f"the 0.4 m circle's optimum is {n4} robots for both controllers ({t4:.0f} s for `seed`, "
+    f"{c4:.0f} s for `chen2015`; every trial succeeds there), and the 0.8 m circle's is {n8} "
+    f"for `seed` ({t8:.0f} s)" in flat
   )
   won = trials[trials.status == "success"].groupby(["controller", "object_size_m"]).size()
   assert f"`chen2015` moves it in {won['chen2015', 0.8]} of its 20 trials" in flat
