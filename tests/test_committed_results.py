@@ -856,6 +856,30 @@ def test_robots_on_warp_readme_recomputes_from_its_trials_and_the_c_engines():
   assert ch[100] == 0 and f"({at_wall('chen2015', 100)} of 1,000 trials end there)" in main
 
 
+@pytest.mark.parametrize(
+  "name, heading",
+  [
+    ("obstacle_course", "**The obstacle course**"),
+    ("faults", "**Robustness to faults** (`analysis"),
+    ("noise", "**Sensor noise** (`analysis"),
+    ("polygons", "**Random convex polygons**"),
+    ("scalability", "**Scalability** (`analysis"),
+  ],
+)
+def test_main_readme_says_where_each_issue9_study_ran_and_how_long(name, heading):
+  """The main README's paragraph of each of issue 9's studies gives its trials and wall time
+  (and its sessions, where more than one ran it), from the study's provenance."""
+  import json
+
+  prov = json.loads((ROOT / "analysis" / "results" / name / "data" / "provenance.json").read_text())
+  para = _main_readme_between(heading, "![")
+  words = {2: "two", 3: "three", 4: "four"}
+  n = len(prov["sessions"])
+  time = f"{prov['wall_s']:.0f} s" + (f" over {words[n]} sessions" if n > 1 else "")
+  trials = f"{prov['n_trials']:,} trials"
+  assert time in para and trials in para, (time, trials)
+
+
 COURSE = ROOT / "analysis" / "results" / "obstacle_course"
 
 
@@ -1574,8 +1598,11 @@ def test_scalability_readme_recomputes_from_its_trials():
   assert prov["wall_s"] == pytest.approx(sum(x["wall_s"] for x in prov["sessions"]))
   main = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
   per = int(trials.groupby("point_id").size().iloc[0])
-  said = f"without `chen2015`'s 200-robot points ({len(trials)} trials)"
+  said = f"without `chen2015`'s 200-robot points ({len(trials)} trials, "
   assert f"{per} of its 1,000 trials per point so far, {said}" in main
+  capped = _capped_optima(trials, ["controller", "object_size_m"])
+  assert capped["seed", 0.4][0] == capped["chen2015", 0.4][0] == 25
+  assert "(over their successes; with timeouts counted, with 25 for both, where every" in main
   assert (
     "goes fastest with 200 robots for `seed`, the largest count run, and with 50 for `chen2015`"
     in main
