@@ -161,6 +161,30 @@ def compare_tables(committed: Path, rebuilt: Path) -> list[str]:
   return problems
 
 
+def check_notes(committed: Path, rebuilt: Path) -> list[str]:
+  """What a check lists without failing: committed top-level tables no command rebuilt, rebuilt
+  tables not committed, and a report.md whose text differs."""
+  notes = []
+  for what, files in (
+    ("not rebuilt here", _only_in(committed, rebuilt, "*.csv")),
+    ("not committed", _only_in(rebuilt, committed, "**/*.csv")),
+  ):
+    if files:
+      notes.append(f": {what}: {', '.join(files)}")
+  reports = [d / "report.md" for d in (committed, rebuilt)]
+  if all(r.is_file() for r in reports):
+    if len({r.read_text(encoding="utf-8") for r in reports}) > 1:
+      notes.append("/report.md: its text differs")
+  return notes
+
+
+def _only_in(a: Path, b: Path, pattern: str) -> list[str]:
+  """The files under a matching pattern that b does not have, as paths relative to a."""
+  return sorted(
+    str(f.relative_to(a)) for f in a.glob(pattern) if not (b / f.relative_to(a)).is_file()
+  )
+
+
 def _same(a: pd.Series, b: pd.Series) -> bool:
   if pd.api.types.is_numeric_dtype(a) and pd.api.types.is_numeric_dtype(b):
     return bool(
@@ -207,26 +231,7 @@ def main(argv: list[str] | None = None) -> int:
       if args.check:
         committed, rebuilt = root / cmd.out, Path(out)
         failed += [f"{cmd.study}: {cmd.out}/{p}" for p in compare_tables(committed, rebuilt)]
-        unwritten = sorted(
-          str(f.relative_to(committed))
-          for f in committed.glob("*.csv")
-          if not (rebuilt / f.relative_to(committed)).is_file()
-        )
-        if unwritten:
-          notes.append(f"{cmd.study}: {cmd.out}: not rebuilt here: {', '.join(unwritten)}")
-        new = sorted(
-          str(f.relative_to(rebuilt))
-          for f in rebuilt.rglob("*.csv")
-          if not (committed / f.relative_to(rebuilt)).is_file()
-        )
-        if new:
-          notes.append(f"{cmd.study}: {cmd.out}: not committed: {', '.join(new)}")
-        report = rebuilt / "report.md"
-        if report.is_file() and (committed / "report.md").is_file():
-          if report.read_text(encoding="utf-8") != (committed / "report.md").read_text(
-            encoding="utf-8"
-          ):
-            notes.append(f"{cmd.study}: {cmd.out}/report.md: its text differs")
+        notes += [f"{cmd.study}: {cmd.out}{n}" for n in check_notes(committed, rebuilt)]
   for n in notes:
     print(f"note  {n}")
   for f in failed:

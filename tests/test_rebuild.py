@@ -109,3 +109,26 @@ def test_readme_row_counts_the_commands():
   studies = {c.study for c in cmds}
   assert f"({len(ran)} commands of {len(studies)} study folders" in row
   assert f"the {len(cmds) - len(ran)} whose trials are not committed are listed as skipped" in row
+
+
+def test_check_notes_list_what_differs_without_failing(tmp_path):
+  committed, rebuilt = tmp_path / "c", tmp_path / "r"
+  (rebuilt / "sub").mkdir(parents=True)
+  committed.mkdir()
+  (committed / "a.csv").write_text("x\n1\n")
+  (committed / "report.md").write_text("old")
+  for f in ("b.csv", "sub/c.csv"):
+    (rebuilt / f).write_text("x\n1\n")
+  (rebuilt / "report.md").write_text("new")
+  assert rebuild.check_notes(committed, rebuilt) == [
+    ": not rebuilt here: a.csv",
+    ": not committed: b.csv, sub/c.csv",
+    "/report.md: its text differs",
+  ]
+  (rebuilt / "report.md").write_text("old")
+  (committed / "b.csv").write_text("x\n1\n")
+  (committed / "sub").mkdir()
+  (committed / "sub" / "c.csv").write_text("x\n1\n")
+  (rebuilt / "a.csv").write_text("x\n1\n")
+  assert rebuild.check_notes(committed, rebuilt) == []
+  assert rebuild.compare_tables(committed, rebuilt) == []
