@@ -500,31 +500,52 @@ def scalability_figure(
 ) -> list[Path]:
   """Time, path efficiency, AE (mean, 95% CI over successes) and success rate against the
   robot count (log axis), one line per controller and size; a star marks each line's optimum
-  (lowest mean time)."""
+  (lowest mean time). The time panel also draws, dashed, each line's mean time with timeouts
+  counted (`CAPPED_TIME`), a hollow star at its lowest."""
   keys = list(table.columns[: list(table.columns).index(ROBOTS_AXIS)])
   counts = table[ROBOTS_AXIS].to_numpy(dtype=float)
   log = counts.min() > 0 and counts.max() / counts.min() >= 10
   fig, panels = figures._figure(2, 2, 5.0, sharex=True)
   colours = _curves(panels, table, ROBOTS_AXIS, keys, SCALE_METRICS, log=log)
+  for key, line in table.groupby(keys, sort=True, dropna=False) if keys else [((), table)]:
+    key = key if isinstance(key, tuple) else (key,)
+    line = line.sort_values(ROBOTS_AXIS)
+    panels[0].plot(
+      line[ROBOTS_AXIS],
+      line[f"{CAPPED_TIME}_mean"],
+      linestyle="--",
+      linewidth=1.0,
+      color=colours[key],
+      alpha=0.8,
+    )
   for r in optimum.itertuples(index=False):
     row = r._asdict()
-    panels[0].plot(
-      row[ROBOTS_AXIS],
-      row["time_s_mean"],
-      marker="*",
-      markersize=9,
-      color=colours[tuple(row[k] for k in keys)],
-      markeredgecolor="black",
-      markeredgewidth=0.5,
-      linestyle="",
-      zorder=5,
-    )
+    colour = colours[tuple(row[k] for k in keys)]
+    for x, y, face in (
+      (row[ROBOTS_AXIS], row["time_s_mean"], colour),
+      (row[f"capped_{ROBOTS_AXIS}"], row["capped_time_s_mean"], "none"),
+    ):
+      panels[0].plot(
+        x,
+        y,
+        marker="*",
+        markersize=9,
+        color=colour,
+        markerfacecolor=face,
+        markeredgecolor="black" if face != "none" else colour,
+        markeredgewidth=0.5 if face != "none" else 1.0,
+        linestyle="",
+        zorder=5,
+      )
   for ax, metric in zip(panels, SCALE_METRICS, strict=True):
     ax.set_ylabel(figures.metric_label(metric))
   for ax in panels[2:]:
     ax.set_xlabel(label(ROBOTS_AXIS))
   _finish(
-    fig, _subset_trials(trials, ""), "scalability; ★ lowest mean time; metrics over successes"
+    fig,
+    _subset_trials(trials, ""),
+    "scalability; metrics over successes, ★ lowest mean time\n"
+    "dashed: time with timeouts counted, ☆ its lowest",
   )
   return figures._save(fig, out, "scalability", vector)
 

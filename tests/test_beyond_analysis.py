@@ -325,3 +325,33 @@ def test_report_gets_the_obstacle_course_section(tmp_path):
   assert "## Obstacle course" in text and "| 1 obstacle, moving goal (3 waypoints) |" in text
   assert "## Robustness" not in text and "## Scalability" not in text
   assert tmp_path / "obstacle_course.csv" in files
+
+
+def test_scalability_figure_draws_the_time_with_timeouts_counted(monkeypatch, tmp_path):
+  """The time panel's dashed line per curve is the mean time with timeouts counted, and a
+  hollow star sits at its lowest count, beside the filled star of the time over successes."""
+  import matplotlib.pyplot as plt
+
+  from analysis import figures
+
+  trials = make_trials(SCALE)
+  table = beyond.scalability_table(trials, N_BOOT)
+  optimum = beyond.scalability_optimum(table)
+  captured = {}
+  monkeypatch.setattr(figures, "_save", lambda fig, *a: captured.setdefault("fig", fig) and [])
+  beyond.scalability_figure(table, optimum, trials, tmp_path, "svg")
+  ax = captured["fig"].axes[0]
+  dashed = [ln for ln in ax.get_lines() if ln.get_linestyle() == "--"]
+  lines = list(table.groupby(["controller", "object_size_m"]))
+  assert len(dashed) == len(lines) == 4
+  for ln, (_, line) in zip(dashed, lines, strict=True):
+    np.testing.assert_allclose(ln.get_ydata(), line.sort_values("n_robots")["time_capped_s_mean"])
+  stars = [ln for ln in ax.get_lines() if ln.get_marker() == "*"]
+  hollow = {
+    (float(ln.get_xdata()[0]), float(ln.get_ydata()[0]))
+    for ln in stars
+    if ln.get_markerfacecolor() == "none"
+  }
+  assert hollow == set(zip(optimum["capped_n_robots"], optimum["capped_time_s_mean"], strict=True))
+  assert len(stars) == 2 * len(optimum)
+  plt.close(captured["fig"])
