@@ -38,7 +38,6 @@ PROGRAMS = {  # the README's spelling -> the module it runs
   ("mjx-swarm", "figures"): "analysis",
   ("python", "-m", "analysis.engines"): "analysis.engines",
 }
-PATH_FLAGS = ("--out", "-o", "--notes", "--ref", "--other")  # flags whose values are paths
 VALUE_FLAGS = ("--where", "--n-boot", "--seed", "--vector")  # flags with one literal value
 RTOL = 1e-9
 
