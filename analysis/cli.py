@@ -101,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
     trials, provenance = io.load_results(args.results)
     if where:
       trials = io.select(trials, where)
-    with store.open_folder(out, "figures", force=force):
+    with store.open_folder(out, "figures", force=force, command=getattr(args, "command", None)):
       written = report.write_report(
         trials,
         provenance,
@@ -136,4 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     description="Tables, figures and report.md from mjx_swarm results.",
     allow_abbrev=False,  # --n-boo is an error, not --n-boot
   )
-  return run(add_arguments(parser).parse_args(argv))
+  args = add_arguments(parser).parse_args(argv)
+  # the marker of --out names this command (sys.argv lacks the module run by python -m)
+  args.command = " ".join(["python -m analysis", *(sys.argv[1:] if argv is None else argv)])
+  return run(args)

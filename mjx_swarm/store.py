@@ -187,13 +187,17 @@ def open_folder(
     f.flush()
     try:
       check_owner(path, kind, ident, force, option)
-      marker = dict(
-        kind=kind,
-        ident=ident,
-        command=command or " ".join(["mjx-swarm", *sys.argv[1:]][:12]),
-        claimed=datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-      )
-      write_text(path / MARKER, json.dumps(marker, indent=1))
+      held = read_marker(path) or {}
+      if (held.get("kind"), held.get("ident")) != (kind, ident):
+        # a folder this kind of run (this ident) has claimed keeps its first claim, so a rerun
+        # into it (a resumed sweep, a rebuilt report) leaves the marker as it was
+        marker = dict(
+          kind=kind,
+          ident=ident,
+          command=command or " ".join(["mjx-swarm", *sys.argv[1:]][:12]),
+          claimed=datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        )
+        write_text(path / MARKER, json.dumps(marker, indent=1))
       yield path
     finally:
       fcntl.flock(f, fcntl.LOCK_UN)

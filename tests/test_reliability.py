@@ -765,6 +765,34 @@ def test_run_force_replaces_and_the_same_run_may_rewrite(tmp_path, capsys):
   assert not list(out.glob(".*.tmp*"))  # atomic writes leave no temporary file
 
 
+def test_a_rerun_keeps_the_folders_first_claim_and_another_kind_replaces_it(tmp_path):
+  """The marker records the first claim of a folder by a kind (and ident) of run: a rerun into
+  it (a resumed sweep, a rebuilt report) leaves it byte for byte; a forced claim by another
+  kind writes its own."""
+  d = tmp_path / "out"
+  with store.open_folder(d, "figures", command="first"):
+    (d / "report.md").write_text("x")
+  before = (d / store.MARKER).read_bytes()
+  with store.open_folder(d, "figures", command="second"):
+    pass
+  assert (d / store.MARKER).read_bytes() == before
+  assert store.read_marker(d)["command"] == "first"
+  with store.open_folder(d, "render", force=True, command="third"):
+    pass
+  assert store.read_marker(d)["kind"] == "render" and store.read_marker(d)["command"] == "third"
+
+
+def test_the_figures_module_names_itself_in_the_marker(tmp_path):
+  """`python -m analysis` claims its --out under its own name (sys.argv lacks the module)."""
+  from analysis import cli as analysis_cli
+
+  results = Path(__file__).resolve().parents[1] / "analysis" / "results" / "robots_cg" / "data"
+  out = tmp_path / "figs"
+  assert analysis_cli.main([str(results), "--out", str(out), "--n-boot", "10"]) == 0
+  command = store.read_marker(out)["command"]
+  assert command == f"python -m analysis {results} --out {out} --n-boot 10"
+
+
 def test_atomic_write_leaves_the_old_file_on_an_error(tmp_path):
   f = store.write_text(tmp_path / "a.json", "old")
   with pytest.raises(RuntimeError), store.atomic(f) as tmp:
