@@ -105,17 +105,13 @@ def _value(args: Sequence[str], flags: Sequence[str]) -> str | None:
   return None
 
 
-def _expand(args: Sequence[str], root: Path) -> list[str] | None:
-  """Arguments with each glob expanded under root (sorted), or None if a glob matches nothing."""
+def _expand(args: Sequence[str], root: Path) -> list[str]:
+  """Arguments with each glob expanded under root (sorted); one that matches nothing stays as
+  written, as in a shell (`missing_inputs` reports it)."""
   out = []
   for a in args:
-    if any(c in a for c in "*?["):
-      hits = sorted(glob.glob(a, root_dir=root))
-      if not hits:
-        return None
-      out += hits
-    else:
-      out.append(a)
+    hits = sorted(glob.glob(a, root_dir=root)) if any(c in a for c in "*?[") else []
+    out += hits or [a]
   return out
 
 
@@ -126,7 +122,7 @@ def missing_inputs(cmd: Command, root: Path = ROOT) -> list[str]:
 
 def run(cmd: Command, root: Path, out: str | None = None) -> subprocess.CompletedProcess:
   """Runs cmd from root (its --out replaced by `out` if given); output captured."""
-  args = _expand(cmd.args, root) or list(cmd.args)
+  args = _expand(cmd.args, root)
   if out is not None:
     i = next(i for i, a in enumerate(args) if a in ("--out", "-o"))
     args[i + 1] = out
