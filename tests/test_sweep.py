@@ -2,6 +2,7 @@
 
 import dataclasses
 import importlib
+import json
 import math
 import shutil
 from pathlib import Path
@@ -264,6 +265,39 @@ def test_resume_after_crash_loses_and_duplicates_nothing(tmp_path, monkeypatch):
   cols = ["point_id", "trial", "seed", "object_density_kg_m2", *METRICS]
   pd.testing.assert_frame_equal(forced.trials[cols], restarted.trials[cols])
   pd.testing.assert_frame_equal(forced.trajectories, restarted.trajectories)
+
+
+def test_a_committed_table_without_parts_is_extended_not_rerun(tmp_path):
+  """A results folder as committed (trials, trajectories and provenance, no parts/): a run
+  with more trials keeps its trials, runs only the new ones, and equals one full run. A row
+  this sweep would not have produced (here an edited friction) is not reused but run again,
+  and stays on disk in parts/."""
+  small = sweep.load(write(tmp_path, GRID))  # 2 trials per point
+  sweep.run_sweep(small, tmp_path / "full")
+  committed = tmp_path / "committed"
+  committed.mkdir()
+  for f in ("trials.parquet", "trajectories.parquet", "provenance.json"):
+    shutil.copy(tmp_path / "full" / f, committed / f)
+  bigger = sweep.load(write(tmp_path, GRID.replace("trials = 2", "trials = 3"), "b.toml"))
+  with pytest.raises(sweep.SweepError, match="--force"):  # a changed sweep, as from parts/
+    sweep.run_sweep(bigger, committed)
+  assert not (committed / "parts").exists()
+  df = pd.read_parquet(committed / "trials.parquet")
+  edited = df.index[(df["point_id"] == 1) & (df["trial"] == 0)]
+  df.loc[edited, "object_friction"] = 0.5
+  df.to_parquet(committed / "trials.parquet", index=False)
+  logs = []
+  res = sweep.run_sweep(bigger, committed, force=True, log=logs.append)
+  assert res.reused == 7 and res.ran == 5  # 8 committed, one edited; 4 new trials
+  assert any("7 of its 8 trials are this sweep's" in m for m in logs)
+  fresh = sweep.run_sweep(bigger, tmp_path / "fresh")
+  cols = ["point_id", "trial", "seed", "object_friction", *METRICS]
+  pd.testing.assert_frame_equal(res.trials[cols], fresh.trials[cols])
+  pd.testing.assert_frame_equal(res.trajectories, fresh.trajectories)
+  on_disk = pd.concat([pd.read_parquet(f) for f in sweep._part_files(committed)])
+  assert (on_disk["object_friction"] == 0.5).sum() == 1  # the edited row, kept but unused
+  sessions = json.loads((committed / "provenance.json").read_text())["sessions"]
+  assert len(sessions) == 2 and sessions[0]["previous_hash"]  # the table's run, then this one
 
 
 def test_superseded_checkpoint_files_are_pruned(tmp_path):

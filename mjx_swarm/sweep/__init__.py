@@ -87,6 +87,10 @@ variable added after results were committed, ``config.HASHED_OFF_DEFAULT``, coun
 default, so adding one keeps every earlier sweep's hashes), the run is refused unless
 ``--restart`` (discard old results) or ``--force`` (keep the finished trials whose scenario,
 seed and backend are still those of the new sweep, and run the rest) is given.
+A folder as committed (its table, trajectories and provenance, without ``parts/``) resumes
+the same way: its rows that this sweep would have produced (every scenario column, the seed,
+backend and robot slots; ``parts._adopt_table``) become its first part, so ``--trials`` above
+the committed count adds trials instead of running them all again.
 A second run into a folder that a running sweep holds is refused (``run_sweep``).
 ``--points P,Q`` runs only those points (the table then holds their trials alone); the same
 command without it later runs the rest, so a sweep can be split by point over several jobs.

@@ -10,7 +10,7 @@ import jax
 import numpy as np
 import pandas as pd
 
-from mjx_swarm import rollout, store
+from mjx_swarm import config, results, rollout, store
 
 TRAJECTORY_COLUMNS = ("point_id", "trial", "t_s", "x_m", "y_m", "theta_rad")
 PARTS = "parts"
@@ -145,3 +145,68 @@ def _load_state(out: Path) -> dict | None:
     return json.loads(f.read_text())
   except (OSError, json.JSONDecodeError):
     return None
+
+
+def _matches(col: pd.Series, value) -> pd.Series:
+  """Rows of a table column equal to a scenario value (None matches a missing value)."""
+  if value is None:
+    return col.isna()
+  return col.eq(value).fillna(False).astype(bool)
+
+
+def _adopt_table(out: Path, sweep, backend: str, hashes: dict) -> tuple | None:
+  """The finished trials of a results folder that holds a table but no ``parts/`` (a committed
+  ``data/`` folder, whose parts are not kept), as the first part of a resume: ``(trials,
+  trajectories, state)`` with a ``point_hash`` column, or None if ``out`` holds no table.
+
+  A row is a trial of this sweep's physics (it gets its point's hash) only if it is what this
+  sweep would have run: every scenario column equals the point's scenario (a variable added
+  since, ``config.HASHED_OFF_DEFAULT``, may be missing while at its default), and its seed,
+  backend and robot slots are the sweep's. The other rows get an empty hash: they are kept on
+  disk but never reused. The state is the table's provenance (its sweep hash and sessions), so
+  a changed sweep is refused as it is for a resume from parts, unless ``--force``."""
+  try:
+    table = results.find_trials(out)
+  except FileNotFoundError:
+    return None
+  df = results.read_trials(table)
+  missing = sorted({"point_id", "trial"} - set(df.columns))
+  if missing:
+    raise ValueError(f"{table}: not a sweep's trials table (no column {', '.join(missing)})")
+  if not {"seed", "backend", "n_slots"} <= set(df.columns):  # older than the run it would join
+    df = df.assign(
+      **{c: df.get(c, pd.Series(None, index=df.index)) for c in ("seed", "backend", "n_slots")}
+    )
+  ok = pd.Series(False, index=df.index)
+  by_id = {p.point_id: p for p in sweep.points}
+  for pid, g in df.groupby("point_id"):
+    point = by_id.get(int(pid))
+    if point is None:
+      continue
+    seeds = [rollout.trial_seed(sweep.seed, int(pid), int(t)) for t in g["trial"]]
+    m = g["backend"].eq(backend) & g["n_slots"].eq(sweep.slots(int(pid), backend))
+    m &= g["seed"].eq(pd.Series(seeds, index=g.index))
+    for name, value in point.scenario.as_row().items():
+      if name in g.columns:
+        m &= _matches(g[name], value)
+      elif name in config.FIELDS and not (
+        name in config.HASHED_OFF_DEFAULT and value == config.FIELDS[name].default
+      ):
+        m &= False
+    ok[g.index] = m.astype(bool)
+  trials = df.assign(point_hash=np.where(ok, df["point_id"].map(hashes).fillna(""), ""))
+  traj = None
+  if (out / "trajectories.parquet").is_file():
+    traj = pd.read_parquet(out / "trajectories.parquet")
+    pairs = zip(trials["point_id"], trials["trial"], strict=True)
+    kept = dict(zip(pairs, trials["point_hash"], strict=True))
+    keys = zip(traj["point_id"], traj["trial"], strict=True)
+    traj = traj.assign(point_hash=[kept.get(k, "") for k in keys])
+  state = None
+  if (out / "provenance.json").is_file():
+    try:
+      prov = json.loads((out / "provenance.json").read_text())
+      state = dict(hash=prov.get("sweep_hash"), sweep=prov.get("sweep"), sessions=prov["sessions"])
+    except (OSError, json.JSONDecodeError, KeyError, TypeError):
+      state = None
+  return trials, traj, state

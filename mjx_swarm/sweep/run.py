@@ -33,6 +33,7 @@ from mjx_swarm.sweep.parts import (
   PARTS,
   STATE,
   TRAJECTORY_COLUMNS,
+  _adopt_table,
   _atomic_parquet,
   _atomic_text,
   _load_state,
@@ -186,6 +187,15 @@ def _run_sweep(
   state = _load_state(out)
   old_parts = _part_files(out)
   writer = _is_main_process()
+  hashes = {p.point_id: point_hash(sweep, p.point_id, backend) for p in sweep.points}
+  adopted = None
+  if not restart and not old_parts:
+    try:
+      adopted = _adopt_table(out, sweep, backend, hashes)
+    except ValueError as e:
+      raise SweepError(f"--out: {e}; pass --restart to discard it") from None
+    if adopted is not None:
+      state = adopted[2]
   if restart:
     if writer:
       if (out / PARTS).is_dir():
@@ -193,7 +203,9 @@ def _run_sweep(
       for f in ("trials.parquet", "trials.csv", "trajectories.parquet", "provenance.json"):
         (out / f).unlink(missing_ok=True)
     state, old_parts = None, []
-  elif old_parts and (state is None or state.get("hash") != fp) and not force:
+  elif (
+    (old_parts or adopted is not None) and (state is None or state.get("hash") != fp) and not force
+  ):
     old = (
       "an unknown sweep"
       if state is None
@@ -210,7 +222,8 @@ def _run_sweep(
 
   # Finished trials: every (point, trial) of this sweep found on disk, with the same physics.
   old_trials = _read_parts(out)[0] if old_parts else None
-  hashes = {p.point_id: point_hash(sweep, p.point_id, backend) for p in sweep.points}
+  if adopted is not None:
+    old_trials = adopted[0]
   done: set[tuple[int, int]] = set()
   if old_trials is not None:
     ok = old_trials["point_hash"].eq(old_trials["point_id"].map(hashes)) & (
@@ -244,8 +257,16 @@ def _run_sweep(
     f"n_slots {sweep.slot_counts(backend)}"
     + (f"; {len(inflight)} continue from checkpoints" if inflight else "")
   )
+  if adopted is not None:
+    kept = int(adopted[0]["point_hash"].ne("").sum())
+    log(
+      f"--out: {out} holds a finished table and no parts/: {kept} of its {len(adopted[0])} "
+      "trials are this sweep's, kept as finished (the rest stay in parts/, unused)"
+    )
   if writer:
     (out / PARTS).mkdir(parents=True, exist_ok=True)
+    if adopted is not None:
+      _write_part(out, 0, adopted[0], adopted[1])
   # The code that runs is the code imported now: a resumed or long sweep may finish under
   # another commit, so each session records its own.
   session = dict(
