@@ -860,7 +860,7 @@ def test_robots_on_warp_readme_recomputes_from_its_trials_and_the_c_engines():
   "name, heading",
   [
     ("obstacle_course", "**The obstacle course**"),
-    ("faults", "**Robustness to faults** (`analysis"),
+    ("faults_warp", "**Robustness to faults** (`analysis"),
     ("noise", "**Sensor noise** (`analysis"),
     ("polygons", "**Random convex polygons**"),
     ("scalability", "**Scalability** (`analysis"),
@@ -875,7 +875,8 @@ def test_main_readme_says_where_each_issue9_study_ran_and_how_long(name, heading
   para = _main_readme_between(heading, "![")
   words = {2: "two", 3: "three", 4: "four"}
   n = len(prov["sessions"])
-  time = f"{prov['wall_s']:.0f} s" + (f" over {words[n]} sessions" if n > 1 else "")
+  unit = "device calls" if name.endswith("_warp") else "sessions"  # a GPU run's resumes
+  time = f"{prov['wall_s']:.0f} s" + (f" over {words[n]} {unit}" if n > 1 else "")
   trials = f"{prov['n_trials']:,} trials"
   assert time in para and trials in para, (time, trials)
 
@@ -1057,17 +1058,6 @@ def test_faults_readme_and_table_recompute_from_their_trials():
   for c in ("seed", "chen2015"):
     free = [w[c, k, sp, 0.0] for k in ("stop", "sensing") for sp in (0.0, 300.0)]
     assert f"{min(free)} to {max(free)} of {n} `{c}` trials" in flat
-  main = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
-  assert f"(`analysis/results/faults/`, both controllers): {n} of its 1,000 trials" in main
-  para = _main_readme_between("**Robustness to faults** (`analysis/results/faults/`", "gives every")
-  assert (
-    f"(at 0.7 of the swarm {lo_e} to {hi_e} of {n} trials succeed, against {lo_l} to {hi_l} of "
-    f"{n} when they fail over the first 300 s)"
-  ) in para
-  assert (
-    f"({min(blind0)} to {max(blind0)} of {n} up to half the swarm, against {min(blind3)} to "
-    f"{max(blind3)})"
-  ) in para
   # how many ran, where, at which code and in how long: the provenance's four sessions
   import json
 
@@ -2648,3 +2638,161 @@ def test_cg_against_newton_at_100_robots_recomputes_from_both_solvers_trials():
   assert f"but the time's CI spans {spans}." in main
   bench = " ".join((ROOT / "BENCHMARKS.md").read_text(encoding="utf-8").split())
   assert f"but 50 seeds bound the time only to {spans}." in bench
+
+
+def test_faults_on_warp_readme_recomputes_from_its_trials_and_the_c_engines():
+  """analysis/results/faults_warp/README.md: its sessions (provenance), the comparison with the
+  C engine's 100 per point (engine_comparison.csv, the paired outcomes and per-point Fisher
+  tests from both folders' trials), every success count of its table and every number and
+  p-value of its reading, and the main README's paragraph."""
+  from scipy.stats import fisher_exact
+
+  d, w, c, prov, flat = _warp_study("faults")
+  text = (d / "README.md").read_text(encoding="utf-8")
+  assert f"{prov['trials_per_point']} trials per point ({len(w):,} in all)" in text
+  runs = [s["trials_run"] for s in prov["sessions"]]
+  assert sum(runs) == len(w) == 12000 and len(runs) == 2
+  assert (
+    f"{runs[0]:,} trials, interrupted with {runs[1]:,} in flight, then those {runs[1]:,}" in flat
+  )
+  assert f"ran in {prov['wall_s']:.0f} s of wall time, {prov['compile_s']:.0f} s of it" in flat
+  assert all(s["device"]["kind"] == "NVIDIA H100 80GB HBM3" for s in prov["sessions"])
+  assert {s["git_commit"][:7] for s in prov["sessions"]} == {"3b0a131"}
+  assert all(s["git_dirty"] for s in prov["sessions"]) and 'reads 3b0a131, "dirty"' in flat
+  assert prov["compile_groups"] == 2 and "two compile groups" in flat
+  assert (w.contact_overflow_steps == 0).all() and (w.status != "diverged").all()
+  # against the C engine, paired by seed
+  e = _warp_success_against_c(d, flat)
+  assert not e.moved.any()
+  pair = c.merge(w, on=["point_id", "trial"], suffixes=("_c", "_w"))
+  assert len(pair) == len(c) == 4800 and (pair.seed_c == pair.seed_w).all()
+  same = int((pair.status_c == pair.status_w).sum())
+  assert f"{same:,} of the {len(pair):,} paired trials end with the same outcome" in flat
+  keys = ["controller", "fault_kind", "fault_time_spread_s", "fault_fraction"]
+  won = w.assign(won=w.status == "success").groupby(keys).won.agg(["sum", "size"])
+  wc = c.assign(won=c.status == "success").groupby(keys).won.sum()
+  n = int(won["size"].iloc[0])
+  assert (won["size"] == n).all() and n == prov["trials_per_point"]
+  p = {k: fisher_exact([[a, n - a], [wc[k], 100 - wc[k]]]).pvalue for k, a in won["sum"].items()}
+  assert len(p) == 48 and min(p.values()) >= 0.05
+  (ctl, kind, spread, f) = low = min(p, key=p.get)
+  assert (ctl, kind, spread, f) == ("seed", "stop", 300.0, 0.5)  # as the README names it
+  assert f"the smallest p is {p[low]:.2g}," in flat
+  assert f"at 0.5: {won['sum'][low]} of {n} against {wc[low]} of 100)" in flat
+  # the table
+  fractions = sorted(w.fault_fraction.unique())
+  when = {0.0: "at the start", 300.0: "over 0–300 s"}
+  for (ctl, kind, spread), g in won["sum"].groupby(level=[0, 1, 2]):
+    cells = [f"{g[ctl, kind, spread, x]} / {n}" for x in fractions]
+    row = f"| {ctl} | {kind} | {when[spread]} | " + " | ".join(cells) + " |"
+    assert row in text, row
+  s = won["sum"]
+
+  def pv(a: int, b: int, m: int = n) -> float:
+    return fisher_exact([[a, m - a], [b, m - b]]).pvalue
+
+  def at(ctl, kind, spread, x):
+    return int(s[ctl, kind, spread, x])
+
+  e7 = {(ctl, k): at(ctl, k, 0.0, 0.7) for ctl in ("seed", "chen2015") for k in ("stop", "sensing")}
+  l7 = {
+    (ctl, k): at(ctl, k, 300.0, 0.7) for ctl in ("seed", "chen2015") for k in ("stop", "sensing")
+  }
+  assert (
+    f"at a fraction of 0.7, {e7['seed', 'stop']} of {n} `seed` trials succeed with `stop` and "
+    f"{e7['seed', 'sensing']} of {n} with `sensing`, and `chen2015` {e7['chen2015', 'stop']} of "
+    f"{n} (`stop`) and {e7['chen2015', 'sensing']} of {n} (`sensing`)"
+  ) in flat
+  assert all(l7[k] > e7[k] for k in e7) and max(pv(e7[k], l7[k]) for k in e7) <= 0.0002
+  assert (
+    f"(`seed` {l7['seed', 'stop']} of {n} against {e7['seed', 'stop']} with halted robots and "
+    f"{l7['seed', 'sensing']} against {e7['seed', 'sensing']} with blind ones, `chen2015` "
+    f"{l7['chen2015', 'stop']} against {e7['chen2015', 'stop']} and {l7['chen2015', 'sensing']} "
+    f"against {e7['chen2015', 'sensing']}; p ≤ 0.0002 for each)"
+  ) in flat
+  old = (wc["chen2015", "sensing", 300.0, 0.7], wc["chen2015", "sensing", 0.0, 0.7])
+  assert f"({old[0]} against {old[1]}, p = {pv(*old, 100):.2f})" in flat
+  # halted robots at the start, below 0.7
+  a, b = at("seed", "stop", 0.0, 0.2), at("seed", "stop", 300.0, 0.2)
+  a1, b1 = at("seed", "stop", 0.0, 0.1), at("seed", "stop", 300.0, 0.1)
+  assert pv(a, b) < 0.001 and pv(a1, b1) > 0.05
+  assert (
+    f"for `seed` from 0.2 ({a} against {b} of {n}, p = {pv(a, b):.1g}; at 0.1, {a1} against" in flat
+  )
+  assert f"{b1}, p = {pv(a1, b1):.2f})" in flat
+  for x in (0.3, 0.5):
+    assert (
+      at("seed", "stop", 0.0, x) < at("seed", "stop", 300.0, x)
+      and pv(at("seed", "stop", 0.0, x), at("seed", "stop", 300.0, x)) < 0.001
+    )
+  a, b = at("chen2015", "stop", 0.0, 0.3), at("chen2015", "stop", 300.0, 0.3)
+  a5, b5 = at("chen2015", "stop", 0.0, 0.5), at("chen2015", "stop", 300.0, 0.5)
+  assert 0.01 < pv(a, b) < 0.05 and pv(a5, b5) < 0.001
+  assert (
+    f"for `chen2015` from 0.3 ({a} against {b}, p = {pv(a, b):.2f}; {a5} against {b5} at 0.5)"
+    in flat
+  )
+  h = [(at("chen2015", "stop", 0.0, x), at("chen2015", "stop", 300.0, x)) for x in (0.1, 0.2)]
+  assert all(pv(*ab) > 0.05 for ab in h)
+  assert f"({h[0][0]} and {h[1][0]} at the start, against {h[0][1]} and {h[1][1]})" in flat
+  # seed's blind robots
+  s0 = [at("seed", "sensing", 0.0, x) for x in (0.1, 0.2, 0.3)]
+  s3 = [at("seed", "sensing", 300.0, x) for x in (0.1, 0.2, 0.3)]
+  ps = [pv(a, b) for a, b in zip(s0, s3, strict=True)]
+  assert (
+    f"({min(s0)} to {max(s0)} of {n} at the start, {min(s3)} to {max(s3)} over 0–300 s;" in flat
+  )
+  assert f"p ≥ {min(ps):.2f} at each fraction)" in flat and min(ps) > 0.05
+  a, b = at("seed", "sensing", 0.0, 0.5), at("seed", "sensing", 300.0, 0.5)
+  old = (wc["seed", "sensing", 0.0, 0.5], wc["seed", "sensing", 300.0, 0.5])
+  assert pv(a, b) < 0.01 and pv(*old, 100) > 0.05
+  assert (
+    f"({a} against {b}, p = {pv(a, b):.3f}), which 100 per point could not see "
+    f"({old[0]} against {old[1]})" in flat
+  )
+  # chen2015's blind robots
+  below = (0.1, 0.2, 0.3, 0.5)
+  b0 = [at("chen2015", "sensing", 0.0, x) for x in below]
+  b3 = [at("chen2015", "sensing", 300.0, x) for x in below]
+  assert min(b0) > max(b3) and pv(sum(b0), sum(b3), 4 * n) < 1e-10
+  assert (
+    f"({min(b0)} to {max(b0)} of {n} against {min(b3)} to {max(b3)}; over the four fractions "
+    f"{sum(b0)} of {4 * n:,} against {sum(b3)} of {4 * n:,}, Fisher's exact p < 1e-10)"
+  ) in flat
+  assert e7["chen2015", "sensing"] < l7["chen2015", "sensing"]
+  assert (
+    f"At 0.7 it is the other way ({e7['chen2015', 'sensing']} against {l7['chen2015', 'sensing']})"
+    in flat
+  )
+  # stop against sensing at the start
+  st = {
+    (ctl, x): (at(ctl, "stop", 0.0, x), at(ctl, "sensing", 0.0, x))
+    for ctl in ("seed", "chen2015")
+    for x in below
+  }
+  assert all(
+    a < b and pv(a, b) < 0.05 for (ctl, x), (a, b) in st.items() if (ctl, x) != ("chen2015", 0.1)
+  )
+  assert pv(*st["chen2015", 0.1]) > 0.05
+  assert (
+    f"for `seed` from 0.1 ({st['seed', 0.1][0]} against {st['seed', 0.1][1]} of {n} with "
+    f"`sensing`, p = {pv(*st['seed', 0.1]):.2f};" in flat
+  )
+  assert f"{st['seed', 0.5][0]} against {st['seed', 0.5][1]} at 0.5)" in flat
+  assert (
+    f"for `chen2015` from 0.2 ({st['chen2015', 0.2][0]} against {st['chen2015', 0.2][1]}; "
+    f"{st['chen2015', 0.5][0]} against {st['chen2015', 0.5][1]} at 0.5)" in flat
+  )
+  assert f"loses as few to either ({st['chen2015', 0.1][0]} and {st['chen2015', 0.1][1]})" in flat
+  for ctl in ("seed", "chen2015"):
+    free = [at(ctl, k, sp, 0.0) for k in ("stop", "sensing") for sp in (0.0, 300.0)]
+    assert f"{min(free)} to {max(free)} of {n} `{ctl}` trials" in flat
+  # the main README's paragraph
+  main = _main_readme_between("**Robustness to faults** (`analysis/results/faults_warp/`", "![")
+  assert f"both controllers): {n} of its 1,000 trials per point ({len(w):,} trials" in main
+  assert "(`analysis/results/faults/`), no point's success differs at p < 0.05." in main
+  assert f"at 0.7 of the swarm {min(e7.values())} to {max(e7.values())} of {n} trials" in main
+  assert (
+    f"start ({sum(b0)} of {4 * n:,} trials from 0.1 to 0.5 of the swarm, against {sum(b3)} of "
+    f"{4 * n:,} when they go blind" in main
+  )
