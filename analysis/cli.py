@@ -101,7 +101,9 @@ def run(args: argparse.Namespace) -> int:
     trials, provenance = io.load_results(args.results)
     if where:
       trials = io.select(trials, where)
-    with store.open_folder(out, "figures", force=force, command=getattr(args, "command", None)):
+    with store.open_folder(
+      out, "figures", force=force, command=getattr(args, "marker_command", None)
+    ):
       written = report.write_report(
         trials,
         provenance,
@@ -138,5 +140,5 @@ def main(argv: list[str] | None = None) -> int:
   )
   args = add_arguments(parser).parse_args(argv)
   # the marker of --out names this command (sys.argv lacks the module run by python -m)
-  args.command = " ".join(["python -m analysis", *(sys.argv[1:] if argv is None else argv)])
+  args.marker_command = " ".join(["python -m analysis", *(sys.argv[1:] if argv is None else argv)])
   return run(args)

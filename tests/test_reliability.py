@@ -793,6 +793,19 @@ def test_the_figures_module_names_itself_in_the_marker(tmp_path):
   assert command == f"python -m analysis {results} --out {out} --n-boot 10"
 
 
+def test_mjx_swarm_figures_names_itself_in_the_marker(tmp_path, monkeypatch):
+  """`mjx-swarm figures` claims its --out with its whole command line, not with the name of its
+  subcommand (which argparse keeps in ``args.command``)."""
+  from mjx_swarm.cli import app
+
+  results = Path(__file__).resolve().parents[1] / "analysis" / "results" / "robots_cg" / "data"
+  out = tmp_path / "figs"
+  argv = ["figures", str(results), "--out", str(out), "--n-boot", "10"]
+  monkeypatch.setattr(sys, "argv", ["mjx-swarm", *argv])
+  assert app.main(argv) == 0
+  assert store.read_marker(out)["command"] == "mjx-swarm " + " ".join(argv)
+
+
 def test_atomic_write_leaves_the_old_file_on_an_error(tmp_path):
   f = store.write_text(tmp_path / "a.json", "old")
   with pytest.raises(RuntimeError), store.atomic(f) as tmp:
