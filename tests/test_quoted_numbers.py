@@ -2049,3 +2049,92 @@ def test_benchmarks_session25_figures_recompute_from_the_calls():
   )
   assert faults[1]["git_commit"] == "unknown" and faults[0]["git_commit"].startswith("eb85b80")
   assert "4800 trials (159 run now, 4641 resumed)" in log
+
+
+def test_benchmarks_session26_figures_recompute_from_the_calls():
+  """BENCHMARKS.md's twenty-sixth-session entry, from the calls' log, the pool A/B's two folders,
+  the faults study on Warp, the C engine's faults run beside the GPU of the session before, and
+  the polygons study's host session."""
+  d = BENCH / "s26"
+  text = bench_entry("twenty-sixth")
+  log = (d / "log.txt").read_text(encoding="utf-8")
+  results = ROOT / "analysis" / "results"
+
+  def prov(path):
+    return json.loads((path / "provenance.json").read_text())
+
+  on, off = (prov(d / "pool_ab" / k) for k in ("on", "off"))
+  assert on["settings"] == {} and off["settings"].get("MJX_SWARM_POOL_FLOOR") in (None, "off")
+  (s_on,), (s_off1, s_off2) = on["sessions"], off["sessions"]
+  assert on["n_trials"] == off["n_trials"] == s_on["trials_run"] == 5000
+  t_on, t_off = (pd.read_parquet(d / "pool_ab" / k / "trials.parquet") for k in ("on", "off"))
+  assert (t_on.seed.values == t_off.seed.values).all()
+  shrink = re.search(
+    r"pool: 5000 -> 1024 slots \((\d+) in use, no trial waiting\), rebuilt in (\S+) s", log
+  )
+  flight = int(re.search(r"arena: (\d+) trials in flight saved", log)[1])
+  assert flight == s_off2["trials_run"] and s_off1["trials_run"] + flight == 5000
+  # each run's progress: (trials written, seconds) until the off run's interrupt
+  runs = re.split(r"## pool(?:on|off)", log)[1:3]
+  prog = [
+    [(int(a), int(b)) for a, b in re.findall(r"arena: (\d+)/5000 trials written .*?, (\d+) s", r)]
+    for r in runs
+  ]
+  first = [p[0][1] for p in prog]
+  # the progress line nearest 35, 60, 100 and 125 s after each run's first written trial
+  at = {
+    k: [
+      min(prog[k], key=lambda nt, k=k, x=x: abs(nt[1] - first[k] - x)) for x in (35, 60, 100, 125)
+    ]
+    for k in (0, 1)
+  }
+
+  def pace(k):
+    (n1, t1), (n2, t2), (n3, t3), (n4, t4) = ((n, t - first[k]) for n, t in at[k])
+    return f"{n1:,}, {n2:,}, {n3:,} and {n4:,} written {t1}, {t2}, {t3} and {t4} s after it"
+
+  ends = re.findall(
+    r"arena: 5000 trials \((\d+) run now, (\d+) resumed\) on mjx-warp, compile \S+ s, wall (\S+) s",
+    log,
+  )
+  (resumed,) = [e for e in ends if int(e[0]) == flight]  # the off run's second part
+  last_on = at[0][3]
+  faults = prov(results / "faults_warp" / "data")
+  (f1, f2) = faults["sessions"]
+  c_faults = prov(results / "faults" / "data")["sessions"][2]  # the 25th session's host run
+  rate, c_rate = faults["n_trials"] / faults["wall_s"], c_faults["trials_run"] / c_faults["wall_s"]
+  poly = [
+    s for s in prov(results / "polygons" / "data")["sessions"] if s["device"]["cpu_threads"] == 16
+  ]
+  (ph,) = poly
+  pd_ = prov(results / "polygons" / "data")["sessions"][2]
+  assert pd_["device"]["cpu_threads"] == 2 and pd_["git_commit"] == ph["git_commit"]
+  assert_quoted(
+    text,
+    [
+      f"**as shipped, {on['wall_s']:.1f} s** (compile {on['compile_s']:.1f} s, one shrink: "
+      f'"5000 -> 1024 slots ({shrink[1]} in use, no trial waiting), rebuilt in {shrink[2]} s")',
+      f"**with `MJX_SWARM_POOL_FLOOR=off`, {off['wall_s']:.1f} s** in two runs: "
+      f"{s_off1['trials_run']:,} trials in {s_off1['wall_s']:.1f} s, interrupted by the call's end "
+      f"with {flight:,} in flight, then those {flight:,} in {s_off2['wall_s']:.1f} s in call 3 "
+      f"(compile {s_off2['compile_s']:.1f} s)",
+      f"its first trial was written {first[0]} s in, against {first[1]} s for the second run",
+      f"the same pace: {pace(0)} as shipped, against {pace(1)} with the floor off.",
+      f"into a pool of {flight:,} slots",
+      f"The last {5000 - last_on[0]:,} shipped trials took {round(on['wall_s']) - last_on[1]} s "
+      f"from the {last_on[0]:,}th, the last {flight:,} off {float(resumed[2]):.0f} s",
+      f"**{faults['n_trials']:,} trials in {faults['wall_s']:.0f} s** ({f1['trials_run']:,} in "
+      f"{f1['wall_s']:.1f} s, interrupted with {f2['trials_run']:,} in flight, then those in "
+      f"{f2['wall_s']:.1f} s; compile {faults['compile_s']:.1f} s), {rate:.1f} trials a second",
+      f"ran {c_faults['trials_run']:,} trials of the same file in {c_faults['wall_s']:,.0f} s in "
+      f"the twenty-fifth session, {c_rate:.2f} a second, so the GPU engine ran this study "
+      f"{rate / c_rate:.1f}× as fast",
+      f"**{ph['trials_run']:,} trials in {ph['wall_s']:,.0f} s** before call 4 stopped it",
+      f"The development machine ran the other {pd_['trials_run']:,} (that one among them) in "
+      f"{pd_['wall_s']:.0f} s, at the same commit",
+      f"faults on the H100 at 250 per point ({faults['n_trials']:,} trials in "
+      f"{faults['wall_s']:.0f} s)",
+    ],
+  )
+  assert int(resumed[1]) == 5000 - flight and shrink is not None
+  assert "polygons: 1 trials in flight saved" in log
