@@ -429,6 +429,17 @@ def bench_entry(session: str) -> str:
   return flat(text[start : end if end >= 0 else len(text)])
 
 
+def provenance(path: Path) -> dict:
+  """A results folder's provenance.json."""
+  return json.loads((path / "provenance.json").read_text())
+
+
+def session_files(tag: str, ordinal: str) -> tuple[Path, str, str]:
+  """A device session's folder (`BENCH / tag`), its BENCHMARKS.md entry (flattened), its log."""
+  d = BENCH / tag
+  return d, bench_entry(ordinal), (d / "log.txt").read_text(encoding="utf-8")
+
+
 def assert_quoted(text: str, fragments: list[str]) -> None:
   for fragment in fragments:
     assert flat(fragment) in text, fragment
@@ -1985,15 +1996,9 @@ def test_benchmarks_session25_figures_recompute_from_the_calls():
   """BENCHMARKS.md's twenty-fifth-session entry, from the calls' log, the finished robot-count
   study's sessions, the merge A/B's two folders, and the noise and faults studies that ran
   beside them on the host's cores."""
-  d = BENCH / "s25"
-  text = bench_entry("twenty-fifth")
-  log = (d / "log.txt").read_text(encoding="utf-8")
+  d, text, log = session_files("s25", "twenty-fifth")
   results = ROOT / "analysis" / "results"
-
-  def prov(path):
-    return json.loads((path / "provenance.json").read_text())
-
-  robots = prov(results / "robots_warp" / "data")
+  robots = provenance(results / "robots_warp" / "data")
   mine = [s for s in robots["sessions"] if s["git_commit"].startswith("eb85b80")]
   assert len(mine) == 2 and all(s["device"]["kind"] == "NVIDIA H100 80GB HBM3" for s in mine)
   (n1, n2), (w1, w2) = ([s[k] for s in mine] for k in ("trials_run", "wall_s"))
@@ -2002,7 +2007,7 @@ def test_benchmarks_session25_figures_recompute_from_the_calls():
   c = re.search(
     r"robots_cg: 18000 trials \(\d+ run now, \d+ resumed\) on mjx-warp, compile (\S+) s", log
   )
-  on, off = (prov(d / "merge_ab" / k) for k in ("on", "off"))
+  on, off = (provenance(d / "merge_ab" / k) for k in ("on", "off"))
   t_on, t_off = (pd.read_parquet(d / "merge_ab" / k / "trials.parquet") for k in ("on", "off"))
   assert on["settings"] == {} and off["settings"].get("MJX_SWARM_MERGE_CONTROLLERS") in (
     None,
@@ -2016,9 +2021,11 @@ def test_benchmarks_session25_figures_recompute_from_the_calls():
   (ch_on, g_on), (ch_off, g_off) = plans
   assert (int(g_on), int(g_off)) == (on["compile_groups"], off["compile_groups"])
   noise = [
-    s for s in prov(results / "noise" / "data")["sessions"] if s["device"]["cpu_threads"] == 16
+    s
+    for s in provenance(results / "noise" / "data")["sessions"]
+    if s["device"]["cpu_threads"] == 16
   ]
-  faults = prov(results / "faults" / "data")["sessions"][-2:]
+  faults = provenance(results / "faults" / "data")["sessions"][-2:]
   f_flight = int(re.search(r"faults: (\d+) trials in flight saved", log)[1])
   (nn,) = noise
   host = nn["trials_run"] + sum(s["trials_run"] for s in faults)
@@ -2055,15 +2062,9 @@ def test_benchmarks_session26_figures_recompute_from_the_calls():
   """BENCHMARKS.md's twenty-sixth-session entry, from the calls' log, the pool A/B's two folders,
   the faults study on Warp, the C engine's faults run beside the GPU of the session before, and
   the polygons study's host session."""
-  d = BENCH / "s26"
-  text = bench_entry("twenty-sixth")
-  log = (d / "log.txt").read_text(encoding="utf-8")
+  d, text, log = session_files("s26", "twenty-sixth")
   results = ROOT / "analysis" / "results"
-
-  def prov(path):
-    return json.loads((path / "provenance.json").read_text())
-
-  on, off = (prov(d / "pool_ab" / k) for k in ("on", "off"))
+  on, off = (provenance(d / "pool_ab" / k) for k in ("on", "off"))
   assert on["settings"] == {} and off["settings"].get("MJX_SWARM_POOL_FLOOR") in (None, "off")
   (s_on,), (s_off1, s_off2) = on["sessions"], off["sessions"]
   assert on["n_trials"] == off["n_trials"] == s_on["trials_run"] == 5000
@@ -2099,15 +2100,17 @@ def test_benchmarks_session26_figures_recompute_from_the_calls():
   )
   (resumed,) = [e for e in ends if int(e[0]) == flight]  # the off run's second part
   last_on = at[0][3]
-  faults = prov(results / "faults_warp" / "data")
+  faults = provenance(results / "faults_warp" / "data")
   (f1, f2) = faults["sessions"]
-  c_faults = prov(results / "faults" / "data")["sessions"][2]  # the 25th session's host run
+  c_faults = provenance(results / "faults" / "data")["sessions"][2]  # the 25th session's host run
   rate, c_rate = faults["n_trials"] / faults["wall_s"], c_faults["trials_run"] / c_faults["wall_s"]
   poly = [
-    s for s in prov(results / "polygons" / "data")["sessions"] if s["device"]["cpu_threads"] == 16
+    s
+    for s in provenance(results / "polygons" / "data")["sessions"]
+    if s["device"]["cpu_threads"] == 16
   ]
   (ph,) = poly
-  pd_ = prov(results / "polygons" / "data")["sessions"][2]
+  pd_ = provenance(results / "polygons" / "data")["sessions"][2]
   assert pd_["device"]["cpu_threads"] == 2 and pd_["git_commit"] == ph["git_commit"]
   assert_quoted(
     text,
