@@ -873,7 +873,7 @@ def test_main_readme_says_where_each_issue9_study_ran_and_how_long(name, heading
 
   prov = json.loads((ROOT / "analysis" / "results" / name / "data" / "provenance.json").read_text())
   para = _main_readme_between(heading, "![")
-  words = {2: "two", 3: "three", 4: "four"}
+  words = {2: "two", 3: "three", 4: "four", 5: "five", 6: "six", 7: "seven", 8: "eight"}
   n = len(prov["sessions"])
   unit = "device calls" if name.endswith("_warp") else "sessions"  # a GPU run's resumes
   time = f"{prov['wall_s']:.0f} s" + (f" over {words[n]} {unit}" if n > 1 else "")
@@ -1244,11 +1244,14 @@ def test_polygons_readme_and_tables_recompute_from_their_trials():
   assert len(trials.drop_duplicates(POLYGON_KEYS)) == 140
   # where each session ran, at which commit, how many and in how long (the provenance)
   sessions = json.loads((POLYGONS / "data" / "provenance.json").read_text())["sessions"]
-  (n0, t0, c0, h0), (n1, t1, c1, h1), (n2, t2, c2, h2), (n3, t3, c3, h3) = (
+  (n0, t0, c0, h0), (n1, t1, c1, h1), (n2, t2, c2, h2), (n3, t3, c3, h3), *rest = (
     (x["trials_run"], round(x["wall_s"]), x["git_commit"][:7], x["device"]["cpu_threads"])
     for x in sessions
   )
-  assert (h0, h1, h2, h3) == (2, 16, 2, 2) and c1 == c2 and n0 + n1 + n2 + n3 == len(trials)
+  (n4, t4, c4, h4), (n5, t5, c5, h5) = rest
+  assert (h0, h1, h2, h3, h4, h5) == (2, 16, 2, 2, 2, 2) and c1 == c2 and c4 == c5
+  assert sum(x["trials_run"] for x in sessions) == len(trials)
+  total = sum(x["wall_s"] for x in sessions)
   for x in (
     f"The first {n0 // 280} per polygon are the {n0:,} trials committed before: the 2-core "
     f"development machine ran them at commit {c0} in {t0:,} s",
@@ -1256,6 +1259,8 @@ def test_polygons_readme_and_tables_recompute_from_their_trials():
     f"with the code of commit {c1}",
     f"then the other {n2:,} on the development machine at the same commit, in {t2} s.",
     f"ran the next {n3:,} there in {t3:,} s, at commit {c3}",
+    f"ran the next {n4 + n5:,} there at commit {c4}: {n4:,} in {t4:,} s until the session ended",
+    f"then the other {n5} in the next session, in {t5} s. So it ran in {total:.0f} s over the six",
   ):
     assert x in flat, x
   for var in ("object_polygon_n_vertices", "object_polygon_aspect"):
@@ -1310,7 +1315,12 @@ def test_polygons_readme_and_tables_recompute_from_their_trials():
   ):
     o = ok[ok.controller == c]
     r = ss.spearmanr(o[var], o.time_s)
-    assert said.format(r.statistic, r.pvalue) in flat, (c, var)
+    if r.pvalue == 0:  # below the smallest double: the README says so
+      said = said.replace("p = {:.2g}", "p < 1e-300{}")
+    assert said.format(r.statistic, r.pvalue or "") in flat, (c, var)
+    if c == "chen2015":  # "each explains under 2 % of the rank variance"
+      assert r.statistic**2 < 0.02
+  assert f"detectable at {(ok.controller == 'chen2015').sum():,} successes" in flat
   means = ok.groupby("controller").time_s.mean()
   assert f"`chen2015` takes {means['chen2015']:.1f} s on average" in flat
   assert f"`seed` takes {means['seed']:.1f} s and slows" in flat
