@@ -300,6 +300,32 @@ def test_a_committed_table_without_parts_is_extended_not_rerun(tmp_path):
   assert len(sessions) == 2 and sessions[0]["previous_hash"]  # the table's run, then this one
 
 
+def test_a_committed_table_joining_older_rows_keeps_them(tmp_path):
+  """A committed table whose first rows predate a variable (``solver``, in
+  config.HASHED_OFF_DEFAULT) holds it empty in those rows once a newer run's rows join them:
+  they are still this sweep's trials while the sweep leaves the variable at its default, and
+  are not run again. A row holding another value than the sweep's is run again."""
+  assert "solver" in config.HASHED_OFF_DEFAULT and config.FIELDS["solver"].default == "newton"
+  small = sweep.load(write(tmp_path, GRID))  # 2 trials per point, 4 points
+  sweep.run_sweep(small, tmp_path / "full")
+  committed = tmp_path / "committed"
+  committed.mkdir()
+  for f in ("trials.parquet", "trajectories.parquet", "provenance.json"):
+    shutil.copy(tmp_path / "full" / f, committed / f)
+  df = pd.read_parquet(committed / "trials.parquet")
+  assert (df["solver"] == "newton").all()
+  df.loc[df["trial"] == 0, "solver"] = None  # the older run's rows
+  df.loc[(df["point_id"] == 2) & (df["trial"] == 1), "solver"] = "cg"  # not this sweep's
+  df.to_parquet(committed / "trials.parquet", index=False)
+  bigger = sweep.load(write(tmp_path, GRID.replace("trials = 2", "trials = 3"), "b.toml"))
+  logs = []
+  res = sweep.run_sweep(bigger, committed, force=True, log=logs.append)
+  assert res.reused == 7 and res.ran == 5, logs
+  fresh = sweep.run_sweep(bigger, tmp_path / "fresh")
+  cols = ["point_id", "trial", "seed", *METRICS]
+  pd.testing.assert_frame_equal(res.trials[cols], fresh.trials[cols])
+
+
 def test_superseded_checkpoint_files_are_pruned(tmp_path):
   """A checkpoint file goes once each of its rows has finished (same physics) or been
   checkpointed again in a newer file; one with any row still needed stays."""

@@ -161,7 +161,9 @@ def _adopt_table(out: Path, sweep, backend: str, hashes: dict) -> tuple | None:
 
   A row is a trial of this sweep's physics (it gets its point's hash) only if it is what this
   sweep would have run: every scenario column equals the point's scenario (a variable added
-  since, ``config.HASHED_OFF_DEFAULT``, may be missing while at its default), and its seed,
+  since, ``config.HASHED_OFF_DEFAULT``, may be missing while at its default: absent from the
+  table, or empty in the rows written before it existed, as in a table that joins an older run
+  to a newer one), and its seed,
   backend and robot slots are the sweep's. The other rows get an empty hash: they are kept on
   disk but never reused. The state is the table's provenance (its sweep hash and sessions), so
   a changed sweep is refused as it is for a resume from parts, unless ``--force``."""
@@ -187,11 +189,10 @@ def _adopt_table(out: Path, sweep, backend: str, hashes: dict) -> tuple | None:
     m = g["backend"].eq(backend) & g["n_slots"].eq(sweep.slots(int(pid), backend))
     m &= g["seed"].eq(pd.Series(seeds, index=g.index))
     for name, value in point.scenario.as_row().items():
+      unset_ok = name in config.HASHED_OFF_DEFAULT and value == config.FIELDS[name].default
       if name in g.columns:
-        m &= _matches(g[name], value)
-      elif name in config.FIELDS and not (
-        name in config.HASHED_OFF_DEFAULT and value == config.FIELDS[name].default
-      ):
+        m &= _matches(g[name], value) | (g[name].isna() if unset_ok else False)
+      elif name in config.FIELDS and not unset_ok:
         m &= False
     ok[g.index] = m.astype(bool)
   trials = df.assign(point_hash=np.where(ok, df["point_id"].map(hashes).fillna(""), ""))
