@@ -1248,8 +1248,8 @@ def test_polygons_readme_and_tables_recompute_from_their_trials():
     (x["trials_run"], round(x["wall_s"]), x["git_commit"][:7], x["device"]["cpu_threads"])
     for x in sessions
   )
-  (n4, t4, c4, h4), (n5, t5, c5, h5) = rest
-  assert (h0, h1, h2, h3, h4, h5) == (2, 16, 2, 2, 2, 2) and c1 == c2 and c4 == c5
+  (n4, t4, c4, h4), (n5, t5, c5, h5), (n6, t6, c6, h6) = rest
+  assert (h0, h1, h2, h3, h4, h5, h6) == (2, 16, 2, 2, 2, 2, 2) and c1 == c2 and c4 == c5
   assert sum(x["trials_run"] for x in sessions) == len(trials)
   total = sum(x["wall_s"] for x in sessions)
   for x in (
@@ -1260,7 +1260,9 @@ def test_polygons_readme_and_tables_recompute_from_their_trials():
     f"then the other {n2:,} on the development machine at the same commit, in {t2} s.",
     f"ran the next {n3:,} there in {t3:,} s, at commit {c3}",
     f"ran the next {n4 + n5:,} there at commit {c4}: {n4:,} in {t4:,} s until the session ended",
-    f"then the other {n5} in the next session, in {t5} s. So it ran in {total:.0f} s over the six",
+    f"then the other {n5} in the next session, in {t5} s. Then `--trials 100 --force` ran the last "
+    f"{n6:,} there in {t6:,} s, at commit {c6}",
+    f"So it ran in {total:.0f} s over the seven sessions.",
   ):
     assert x in flat, x
   for var in ("object_polygon_n_vertices", "object_polygon_aspect"):
@@ -1328,7 +1330,7 @@ def test_polygons_readme_and_tables_recompute_from_their_trials():
   assert f"{t[2.0]:.1f} s at aspect 2, {t[5.0]:.1f} s at 5" in flat
   main = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
   per = trials.groupby("point_id").size().iloc[0]
-  assert f"{per} of its 100 trials per polygon so far ({len(trials):,} trials" in main
+  assert per == 100 and f"all {per} of its trials per polygon ({len(trials):,} trials" in main
   k = won.groupby("controller").won.agg(["sum", "size"])
   assert (
     f"`seed` moves them to the goal in {k.loc['seed', 'sum']} of {k.loc['seed', 'size']} trials "
