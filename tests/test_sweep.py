@@ -290,6 +290,7 @@ def test_a_committed_table_without_parts_is_extended_not_rerun(tmp_path):
   res = sweep.run_sweep(bigger, committed, force=True, log=logs.append)
   assert res.reused == 7 and res.ran == 5  # 8 committed, one edited; 4 new trials
   assert any("7 of its 8 trials are this sweep's" in m for m in logs)
+  assert any("they differ from it: 1 in object_friction)" in m for m in logs), logs
   fresh = sweep.run_sweep(bigger, tmp_path / "fresh")
   cols = ["point_id", "trial", "seed", "object_friction", *METRICS]
   pd.testing.assert_frame_equal(res.trials[cols], fresh.trials[cols])
@@ -321,6 +322,8 @@ def test_a_committed_table_joining_older_rows_keeps_them(tmp_path):
   logs = []
   res = sweep.run_sweep(bigger, committed, force=True, log=logs.append)
   assert res.reused == 7 and res.ran == 5, logs
+  assert any("7 of its 8 trials are this sweep's" in m for m in logs)
+  assert any("they differ from it: 1 in solver)" in m for m in logs), logs
   fresh = sweep.run_sweep(bigger, tmp_path / "fresh")
   cols = ["point_id", "trial", "seed", *METRICS]
   pd.testing.assert_frame_equal(res.trials[cols], fresh.trials[cols])

@@ -157,7 +157,8 @@ def _matches(col: pd.Series, value) -> pd.Series:
 def _adopt_table(out: Path, sweep, backend: str, hashes: dict) -> tuple | None:
   """The finished trials of a results folder that holds a table but no ``parts/`` (a committed
   ``data/`` folder, whose parts are not kept), as the first part of a resume: ``(trials,
-  trajectories, state)`` with a ``point_hash`` column, or None if ``out`` holds no table.
+  trajectories, state, differ)`` with a ``point_hash`` column, or None if ``out`` holds no
+  table. ``differ`` counts the rows not reused by the first column in which each differs.
 
   A row is a trial of this sweep's physics (it gets its point's hash) only if it is what this
   sweep would have run: every scenario column equals the point's scenario (a variable added
@@ -181,20 +182,32 @@ def _adopt_table(out: Path, sweep, backend: str, hashes: dict) -> tuple | None:
     )
   ok = pd.Series(False, index=df.index)
   by_id = {p.point_id: p for p in sweep.points}
+  differ: dict[str, int] = {}  # why rows are not reused: column -> rows that differ in it
+
+  def check(m: pd.Series, name: str, same: pd.Series) -> pd.Series:
+    same = same.astype(bool)
+    if n := int((m & ~same).sum()):
+      differ[name] = differ.get(name, 0) + n
+    return m & same
+
   for pid, g in df.groupby("point_id"):
     point = by_id.get(int(pid))
     if point is None:
+      key = "point_id (not a point of this sweep)"
+      differ[key] = differ.get(key, 0) + len(g)
       continue
     seeds = [rollout.trial_seed(sweep.seed, int(pid), int(t)) for t in g["trial"]]
-    m = g["backend"].eq(backend) & g["n_slots"].eq(sweep.slots(int(pid), backend))
-    m &= g["seed"].eq(pd.Series(seeds, index=g.index))
+    m = pd.Series(True, index=g.index)
+    m = check(m, "backend", g["backend"].eq(backend))
+    m = check(m, "n_slots", g["n_slots"].eq(sweep.slots(int(pid), backend)))
+    m = check(m, "seed", g["seed"].eq(pd.Series(seeds, index=g.index)))
     for name, value in point.scenario.as_row().items():
       unset_ok = name in config.HASHED_OFF_DEFAULT and value == config.FIELDS[name].default
       if name in g.columns:
-        m &= _matches(g[name], value) | (g[name].isna() if unset_ok else False)
+        m = check(m, name, _matches(g[name], value) | (g[name].isna() if unset_ok else False))
       elif name in config.FIELDS and not unset_ok:
-        m &= False
-    ok[g.index] = m.astype(bool)
+        m = check(m, f"{name} (no column)", pd.Series(False, index=g.index))
+    ok[g.index] = m
   trials = df.assign(point_hash=np.where(ok, df["point_id"].map(hashes).fillna(""), ""))
   traj = None
   if (out / "trajectories.parquet").is_file():
@@ -210,4 +223,4 @@ def _adopt_table(out: Path, sweep, backend: str, hashes: dict) -> tuple | None:
       state = dict(hash=prov.get("sweep_hash"), sweep=prov.get("sweep"), sessions=prov["sessions"])
     except (OSError, json.JSONDecodeError, KeyError, TypeError):
       state = None
-  return trials, traj, state
+  return trials, traj, state, differ

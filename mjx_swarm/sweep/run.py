@@ -259,9 +259,11 @@ def _run_sweep(
   )
   if adopted is not None:
     kept = int(adopted[0]["point_hash"].ne("").sum())
+    why = ", ".join(f"{n} in {name}" for name, n in adopted[3].items())
     log(
       f"--out: {out} holds a finished table and no parts/: {kept} of its {len(adopted[0])} "
-      "trials are this sweep's, kept as finished (the rest stay in parts/, unused)"
+      "trials are this sweep's, kept as finished"
+      + (f" (the rest stay in parts/, unused; they differ from it: {why})" if why else "")
     )
   if writer:
     (out / PARTS).mkdir(parents=True, exist_ok=True)
