@@ -267,17 +267,22 @@ def test_resume_after_crash_loses_and_duplicates_nothing(tmp_path, monkeypatch):
   pd.testing.assert_frame_equal(forced.trajectories, restarted.trajectories)
 
 
+def _committed_grid(tmp_path: Path) -> Path:
+  """GRID's results folder as committed: its table, trajectories and provenance, no parts/."""
+  sweep.run_sweep(sweep.load(write(tmp_path, GRID)), tmp_path / "full")
+  committed = tmp_path / "committed"
+  committed.mkdir()
+  for f in ("trials.parquet", "trajectories.parquet", "provenance.json"):
+    shutil.copy(tmp_path / "full" / f, committed / f)
+  return committed
+
+
 def test_a_committed_table_without_parts_is_extended_not_rerun(tmp_path):
   """A results folder as committed (trials, trajectories and provenance, no parts/): a run
   with more trials keeps its trials, runs only the new ones, and equals one full run. A row
   this sweep would not have produced (here an edited friction) is not reused but run again,
   and stays on disk in parts/."""
-  small = sweep.load(write(tmp_path, GRID))  # 2 trials per point
-  sweep.run_sweep(small, tmp_path / "full")
-  committed = tmp_path / "committed"
-  committed.mkdir()
-  for f in ("trials.parquet", "trajectories.parquet", "provenance.json"):
-    shutil.copy(tmp_path / "full" / f, committed / f)
+  committed = _committed_grid(tmp_path)  # 2 trials per point
   bigger = sweep.load(write(tmp_path, GRID.replace("trials = 2", "trials = 3"), "b.toml"))
   with pytest.raises(sweep.SweepError, match="--force"):  # a changed sweep, as from parts/
     sweep.run_sweep(bigger, committed)
@@ -307,12 +312,7 @@ def test_a_committed_table_joining_older_rows_keeps_them(tmp_path):
   they are still this sweep's trials while the sweep leaves the variable at its default, and
   are not run again. A row holding another value than the sweep's is run again."""
   assert "solver" in config.HASHED_OFF_DEFAULT and config.FIELDS["solver"].default == "newton"
-  small = sweep.load(write(tmp_path, GRID))  # 2 trials per point, 4 points
-  sweep.run_sweep(small, tmp_path / "full")
-  committed = tmp_path / "committed"
-  committed.mkdir()
-  for f in ("trials.parquet", "trajectories.parquet", "provenance.json"):
-    shutil.copy(tmp_path / "full" / f, committed / f)
+  committed = _committed_grid(tmp_path)  # 2 trials per point, 4 points
   df = pd.read_parquet(committed / "trials.parquet")
   assert (df["solver"] == "newton").all()
   df.loc[df["trial"] == 0, "solver"] = None  # the older run's rows
