@@ -220,3 +220,35 @@ def test_sweep_summary_is_one_line_per_point_with_short_numbers():
   assert sweep.format_value(0.8544003745317531) == "0.8544"
   assert sweep.format_value([[0.1, 0.30000000000000004]]) == "[[0.1, 0.3]]"
   assert sweep.format_value(True) == "True" and sweep.format_value(3) == "3"
+
+
+def test_a_sweep_that_ignores_sigint_says_how_to_stop_it(monkeypatch, capsys, tmp_path):
+  """A script's job started with & ignores SIGINT (POSIX), and so Python and the sweep do: the
+  sweep says so, and names SIGTERM, before it runs anything."""
+  import os
+  import signal
+
+  from mjx_swarm import sweep as sweep_lib
+  from mjx_swarm.cli import sweep as cli_sweep
+
+  class Ran(Exception):
+    pass
+
+  def run_sweep(*_args, **_kw):
+    raise Ran
+
+  monkeypatch.setattr(sweep_lib, "run_sweep", run_sweep)
+  assert signal.getsignal(signal.SIGINT) is not signal.SIG_IGN
+  assert cli_sweep.sigint_note() is None
+  old_int, old_term = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+  try:
+    for ignored in (False, True):
+      signal.signal(signal.SIGINT, signal.SIG_IGN if ignored else old_int)
+      with pytest.raises(Ran):
+        cli.main(["--traceback", "sweep", "sweeps/table1.toml", "--out", str(tmp_path / "o")])
+      err = capsys.readouterr().err
+      assert ("ignores SIGINT" in err) is ignored, err
+  finally:
+    signal.signal(signal.SIGINT, old_int)
+    signal.signal(signal.SIGTERM, old_term)
+  assert f"SIGTERM (kill {os.getpid()}) stops it" in err

@@ -139,6 +139,20 @@ def _interrupt(_signum, _frame):
   raise KeyboardInterrupt
 
 
+def sigint_note() -> str | None:
+  """What to say when this process ignores SIGINT, or None. A shell without job control (a
+  script) starts a job run with ``&`` with SIGINT and SIGQUIT ignored (POSIX), and Python keeps
+  an ignored SIGINT: ``kill -INT`` and ``timeout -s INT`` then do nothing, and only SIGTERM
+  stops the sweep with its trials saved."""
+  if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+    return None
+  return (
+    f"note: this process ignores SIGINT (a script's job started with &), so Ctrl-C, kill -INT "
+    f"and timeout -s INT do not stop it; SIGTERM (kill {os.getpid()}) stops it with its "
+    "finished trials and trials in flight saved"
+  )
+
+
 def cmd_sweep(args) -> int:
   if args.distributed:
     cluster.init_distributed()
@@ -152,6 +166,8 @@ def cmd_sweep(args) -> int:
     None if args.quiet else (lambda total: tqdm_progress(total, sweep.name, in_flight=False))
   )
   log = lambda m: print(m, file=sys.stderr)
+  if note := sigint_note():
+    log(note)
   # A scheduler's SIGTERM (SLURM, timeout, kill) stops the sweep as Ctrl-C does: the pools
   # write what has finished before the process ends.
   signal.signal(signal.SIGTERM, _interrupt)
