@@ -861,7 +861,7 @@ def test_robots_on_warp_readme_recomputes_from_its_trials_and_the_c_engines():
   [
     ("obstacle_course", "**The obstacle course**"),
     ("faults_warp", "**Robustness to faults** (`analysis"),
-    ("noise", "**Sensor noise** (`analysis"),
+    ("noise_warp", "**Sensor noise** (`analysis"),
     ("polygons", "**Random convex polygons**"),
     ("scalability", "**Scalability** (`analysis"),
   ],
@@ -1221,10 +1221,147 @@ def test_noise_readme_and_table_recompute_from_their_trials():
     f"adds the other {1000 - n} per point",
   ):
     assert x in flat, x
-  para = _main_readme_between("**Sensor noise** (`analysis/results/noise/`", "gives every point")
-  assert f"both controllers): {n} of its 1,000 trials per point" in para
-  assert f"5 % of the time ({s[1]} / {n}, none from 10 %)" in para
-  assert f"0.2 m of camera range noise ({far} / {n})" in para
+
+
+def test_noise_on_warp_readme_recomputes_from_its_trials_and_the_c_engines():
+  """analysis/results/noise_warp/README.md: its sessions (provenance), the comparison with the
+  C engine's 60 per point (engine_comparison.csv, the paired outcomes and per-point Fisher tests
+  from both folders' trials), every cell of its table and every count and p-value of its
+  reading, and the main README's paragraph."""
+  from scipy.stats import fisher_exact
+
+  d, w, c, prov, flat = _warp_study("noise")
+  text = (d / "README.md").read_text(encoding="utf-8")
+  n = int(prov["trials_per_point"])
+  assert w.groupby("point_id").size().eq(n).all() and w.point_id.nunique() == 42
+  assert f"{n} trials per point ({len(w):,} in all)" in text
+  runs = [s["trials_run"] for s in prov["sessions"]]
+  assert sum(runs) == len(w) == 10500 and len(runs) == 2
+  assert (
+    f"{runs[0]:,} trials, interrupted with {runs[1]:,} in flight, then those {runs[1]:,}" in flat
+  )
+  assert f"ran in {prov['wall_s']:.0f} s of wall time, {prov['compile_s']:.0f} s of it" in flat
+  assert all(s["device"]["kind"] == "NVIDIA H200" for s in prov["sessions"])
+  assert {s["git_commit"][:7] for s in prov["sessions"]} == {"c685684"}
+  assert (
+    all(s["git_dirty"] is None for s in prov["sessions"]) and "The code was commit c685684" in flat
+  )
+  assert prov["compile_groups"] == 2 and "two compile groups" in flat
+  assert (w.contact_overflow_steps == 0).all() and (w.status != "diverged").all()
+  # against the C engine, paired by seed
+  e = _warp_success_against_c(d, flat)
+  assert not e.moved.any()
+  pair = c.merge(w, on=["point_id", "trial"], suffixes=("_c", "_w"))
+  assert len(pair) == len(c) == 2520 and (pair.seed_c == pair.seed_w).all()
+  same = int((pair.status_c == pair.status_w).sum())
+  assert f"{same:,} of the {len(pair):,} paired trials end with the same outcome" in flat
+  won_w = w.assign(won=w.status == "success").groupby("point_id").won.sum()
+  won_c = c.assign(won=c.status == "success").groupby("point_id").won.agg(["sum", "size"])
+  p = {
+    i: fisher_exact([[a, n - a], [won_c["sum"][i], won_c["size"][i] - won_c["sum"][i]]]).pvalue
+    for i, a in won_w.items()
+  }
+  below = [i for i in p if p[i] < 0.05]
+  assert len(below) == 1 and p[below[0]] > 0.05 / 42
+  (i,) = below
+  row = w[w.point_id == i].iloc[0]
+  assert row.controller == "seed" and row.noise_proximity_m == 0.01
+  assert (
+    f"proximity noise of 0.01 m, {won_w[i]} of {n} against {won_c['sum'][i]} of "
+    f"{won_c['size'][i]} (p = {p[i]:.2g})" in flat
+  )
+  # the table
+  off = (w[list(NOISE_SOURCES)] == 0).all(axis=1)
+  by = {k: w[w.controller == k] for k in ("seed", "chen2015")}
+  cells = (_noise_cell(by[k][off[by[k].index]]) for k in by)
+  assert "| none | 0 | " + " | ".join(cells) + " |" in text
+
+  def trials_at(ctl, name, level):
+    a = by[ctl]
+    alone = (a[[x for x in NOISE_SOURCES if x != name]] == 0).all(axis=1)
+    return a[alone & (a[name] == level)]
+
+  levels = {x: sorted(w.loc[w[x] > 0, x].unique()) for x in NOISE_SOURCES}
+  for name, lvs in levels.items():
+    for lv in lvs:
+      cells = (_noise_cell(trials_at(k, name, lv)) for k in by)
+      row = f"| `{name}` | {lv:g} | " + " | ".join(cells) + " |"
+      assert row in text, row
+
+  def won(ctl, name, level):
+    return int((trials_at(ctl, name, level).status == "success").sum())
+
+  def pv(a, m, b, k=n):
+    return fisher_exact([[a, m - a], [b, k - b]]).pvalue
+
+  occ, vis, miss, rng, prox = (
+    "noise_los_false_occluded",
+    "noise_los_false_visible",
+    "noise_camera_miss",
+    "noise_camera_range_m",
+    "noise_proximity_m",
+  )
+  free = {k: won(k, occ, 0.0) for k in by}
+  s = [won("seed", occ, lv) for lv in levels[occ]]
+  assert s[2] == s[3] == 0
+  assert f"{s[0]} / {n} at 0.01 per step, {s[1]} / {n} at 0.05 and none at 0.1 and 0.2" in flat
+  ch = [won("chen2015", occ, lv) for lv in levels[occ]]
+  assert ch == sorted(ch, reverse=True) and max(ch) < free["chen2015"]  # "in order of the level"
+  assert (
+    f"({ch[0]}, {ch[1]}, {ch[2]} and {ch[3]} of {n} from 0.01 to 0.2, against "
+    f"{free['chen2015']} / {n} without noise; p = {pv(ch[0], n, free['chen2015']):.1g} at 0.01 "
+    f"and p = {pv(ch[3], n, free['chen2015']):.1g} at 0.2)" in flat
+  )
+  far = won("chen2015", rng, 0.2)
+  sr = [won("seed", rng, lv) for lv in levels[rng]]
+  assert (
+    f"camera range noise of 0.2 m ({far} / {n}); `seed` keeps {min(sr)} to {max(sr)} of" in flat
+  )
+  # some noise helps
+  cm = [won("chen2015", miss, lv) for lv in (0.3, 0.5, 0.8)]
+  cr = [won("chen2015", rng, lv) for lv in (0.05, 0.1)]
+  assert sum(cm) == 3 * n and sum(cr) == 2 * n
+  assert (
+    pv(sum(cm), 3 * n, free["chen2015"]) < 1e-10 and pv(sum(cr), 2 * n, free["chen2015"]) < 1e-8
+  )
+  assert (
+    f"in all {3 * n} trials with camera frames missed at 0.3 to 0.8 per step and in all "
+    f"{2 * n} with range noise of 0.05 and 0.1 m, against {free['chen2015']} / {n}" in flat
+  )
+  assert sr[1:] == [n, n, n] and f"(p = {pv(n, n, free['seed']):.1g} at each)" in flat
+  assert "noise (Fisher's exact p < 1e-10 and p < 1e-8)" in flat
+  assert (
+    f"`seed` in {n} / {n} at each range noise from 0.05 to 0.2 m, against {free['seed']} / {n}"
+    in flat
+  )
+  c_off = (c[list(NOISE_SOURCES)] == 0).all(axis=1)
+  old = {k: int((c[c_off & (c.controller == k)].status == "success").sum()) for k in by}
+  assert f"against {old['chen2015']} and {old['seed']} of 60" in flat
+  # false visible, proximity
+  sv, cv = won("seed", vis, 0.2), [won("chen2015", vis, lv) for lv in levels[vis]]
+  assert f"({sv} against {free['seed']} of {n}, p = {pv(sv, n, free['seed']):.1g})" in flat
+  assert f"({min(cv)} to {max(cv)} of {n} at every level)" in flat
+  cp = [won("chen2015", prox, lv) for lv in levels[prox]]
+  assert max(cp) < free["chen2015"] and sorted(cp) != cp != sorted(cp, reverse=True)
+  k = sum(cp)
+  c_prox = c[(c.controller == "chen2015") & (c[prox] > 0)]
+  p60 = pv(int((c_prox.status == "success").sum()), len(c_prox), old["chen2015"], 60)
+  assert (
+    f"({cp[0]}, {cp[1]}, {cp[2]} and {cp[3]} of {n} from 0.005 to 0.05 m, not in order of the "
+    f"level); pooled, {k} of {4 * n:,} against {free['chen2015']} of {n} (p = "
+    f"{pv(k, 4 * n, free['chen2015']):.2g}; at 60 per point p = {p60:.2f})" in flat
+  )
+  sp = [won("seed", prox, lv) for lv in levels[prox]]
+  assert f"`seed` keeps {min(sp)} to {max(sp)} of {n}." in flat
+  c_text = " ".join((d.parent / "noise" / "README.md").read_text(encoding="utf-8").split())
+  assert f"({len(w):,} trials in {prov['wall_s']:.0f} s on one H200)" in c_text
+  # the main README's paragraph
+  main = _main_readme_between("**Sensor noise** (`analysis/results/noise_warp/`", "![")
+  assert f"both controllers): {n} of its 1,000 trials per point ({len(w):,} trials" in main
+  assert f"one point's success of the {len(p)} differs at p < 0.05" in main
+  assert f"5 % of the time ({s[1]} / {n}, none from 10 %)" in main
+  assert f"0.2 m of camera range noise ({far} / {n})" in main
+  assert f"({sum(cm)} of {3 * n}, against {free['chen2015']} of {n} without noise)" in main
 
 
 POLYGONS = ROOT / "analysis" / "results" / "polygons"
