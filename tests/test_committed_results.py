@@ -634,6 +634,23 @@ def _warp_success_against_c(d: Path, flat: str, sub: str = "vs_c_engine") -> pd.
   return e
 
 
+def _two_call_warp_run(w, prov, text, flat, total: int, card: str, commit: str) -> None:
+  """A Warp study run in two device calls (interrupted, then its trials in flight): the trials
+  per point, the calls' trials, wall and compile time, card and commit its README quotes, two
+  compile groups, and no arena over the contact budget or diverged."""
+  assert f"{prov['trials_per_point']} trials per point ({len(w):,} in all)" in text
+  runs = [s["trials_run"] for s in prov["sessions"]]
+  assert sum(runs) == len(w) == total and len(runs) == 2
+  assert (
+    f"{runs[0]:,} trials, interrupted with {runs[1]:,} in flight, then those {runs[1]:,}" in flat
+  )
+  assert f"ran in {prov['wall_s']:.0f} s of wall time, {prov['compile_s']:.0f} s of it" in flat
+  assert all(s["device"]["kind"] == card for s in prov["sessions"])
+  assert {s["git_commit"][:7] for s in prov["sessions"]} == {commit}
+  assert prov["compile_groups"] == 2 and "two compile groups" in flat
+  assert (w.contact_overflow_steps == 0).all() and (w.status != "diverged").all()
+
+
 def test_density_on_warp_readme_recomputes_from_its_trials_and_the_c_engines():
   """analysis/results/density_warp/README.md: each session's trials (provenance), the comparison
   with the C engine's 50 per point (its engine_comparison.csv, and the paired outcomes
@@ -1234,20 +1251,10 @@ def test_noise_on_warp_readme_recomputes_from_its_trials_and_the_c_engines():
   text = (d / "README.md").read_text(encoding="utf-8")
   n = int(prov["trials_per_point"])
   assert w.groupby("point_id").size().eq(n).all() and w.point_id.nunique() == 42
-  assert f"{n} trials per point ({len(w):,} in all)" in text
-  runs = [s["trials_run"] for s in prov["sessions"]]
-  assert sum(runs) == len(w) == 10500 and len(runs) == 2
-  assert (
-    f"{runs[0]:,} trials, interrupted with {runs[1]:,} in flight, then those {runs[1]:,}" in flat
-  )
-  assert f"ran in {prov['wall_s']:.0f} s of wall time, {prov['compile_s']:.0f} s of it" in flat
-  assert all(s["device"]["kind"] == "NVIDIA H200" for s in prov["sessions"])
-  assert {s["git_commit"][:7] for s in prov["sessions"]} == {"c685684"}
+  _two_call_warp_run(w, prov, text, flat, 10500, "NVIDIA H200", "c685684")
   assert (
     all(s["git_dirty"] is None for s in prov["sessions"]) and "The code was commit c685684" in flat
   )
-  assert prov["compile_groups"] == 2 and "two compile groups" in flat
-  assert (w.contact_overflow_steps == 0).all() and (w.status != "diverged").all()
   # against the C engine, paired by seed
   e = _warp_success_against_c(d, flat)
   assert not e.moved.any()
@@ -2816,18 +2823,8 @@ def test_faults_on_warp_readme_recomputes_from_its_trials_and_the_c_engines():
 
   d, w, c, prov, flat = _warp_study("faults")
   text = (d / "README.md").read_text(encoding="utf-8")
-  assert f"{prov['trials_per_point']} trials per point ({len(w):,} in all)" in text
-  runs = [s["trials_run"] for s in prov["sessions"]]
-  assert sum(runs) == len(w) == 12000 and len(runs) == 2
-  assert (
-    f"{runs[0]:,} trials, interrupted with {runs[1]:,} in flight, then those {runs[1]:,}" in flat
-  )
-  assert f"ran in {prov['wall_s']:.0f} s of wall time, {prov['compile_s']:.0f} s of it" in flat
-  assert all(s["device"]["kind"] == "NVIDIA H100 80GB HBM3" for s in prov["sessions"])
-  assert {s["git_commit"][:7] for s in prov["sessions"]} == {"3b0a131"}
+  _two_call_warp_run(w, prov, text, flat, 12000, "NVIDIA H100 80GB HBM3", "3b0a131")
   assert all(s["git_dirty"] for s in prov["sessions"]) and 'reads 3b0a131, "dirty"' in flat
-  assert prov["compile_groups"] == 2 and "two compile groups" in flat
-  assert (w.contact_overflow_steps == 0).all() and (w.status != "diverged").all()
   # against the C engine, paired by seed
   e = _warp_success_against_c(d, flat)
   assert not e.moved.any()

@@ -2141,3 +2141,86 @@ def test_benchmarks_session26_figures_recompute_from_the_calls():
   )
   assert int(resumed[1]) == 5000 - flight and shrink is not None
   assert "polygons: 1 trials in flight saved" in log
+
+
+def test_benchmarks_session28_figures_recompute_from_the_calls():
+  """BENCHMARKS.md's twenty-eighth-session entry, from the calls' log, the pool floor's A/B (its
+  two folders' provenance, progress lines and trials), the noise study on Warp and the C
+  engine's noise session on a GPU host's cores."""
+  from scipy.stats import fisher_exact, mannwhitneyu
+
+  d, text, log = session_files("s28", "twenty-eighth")
+  results = ROOT / "analysis" / "results"
+  on, off = (provenance(d / "pool_ab" / k) for k in ("on", "off"))
+  assert on["settings"].get("MJX_SWARM_POOL_FLOOR") is None
+  assert off["settings"]["MJX_SWARM_POOL_FLOOR"] == "off"
+  assert len(on["sessions"]) == len(off["sessions"]) == 1 and on["n_trials"] == 2000
+  assert on["device"]["kind"] == off["device"]["kind"] == "NVIDIA H200"
+  keys = ["point_id", "trial"]
+  t_on, t_off = (
+    pd.read_parquet(d / "pool_ab" / k / "trials.parquet").sort_values(keys).reset_index(drop=True)
+    for k in ("on", "off")
+  )
+  assert (t_on.seed.values == t_off.seed.values).all() and len(t_on) == 2000
+  shrink = re.search(
+    r"pool: 2000 -> 256 slots \((\d+) in use, no trial waiting\), rebuilt in (\S+) s", log
+  )
+  # the off arm ran first; each arm's progress lines (trials written, seconds)
+  runs = re.split(r"## pool(?:off|on)", log)[1:3]
+  prog = [
+    [(int(a), int(b)) for a, b in re.findall(r"arena: (\d+)/2000 trials written .*?, (\d+) s", r)]
+    for r in runs
+  ]
+  (p_off, p_on) = prog
+  before = runs[1][: runs[1].index("pool: 2000 -> 256")]  # the shipped arm up to its shrink
+  last_on = [(int(a), int(b)) for a, b in re.findall(r"arena: (\d+)/2000 .*?, (\d+) s", before)][-1]
+  near_off = min(p_off, key=lambda nt: abs(nt[1] - last_on[1]))  # off's line nearest that time
+  end_on, end_off = p_on[-1], p_off[-1]
+  assert end_on[0] == end_off[0] == 2000
+  won = [int((t.status == "success").sum()) for t in (t_off, t_on)]
+  ok = [t[t.status == "success"].time_s for t in (t_off, t_on)]
+  same = int((t_on.status == t_off.status).sum())
+  noise = provenance(results / "noise_warp" / "data")
+  (n1, n2) = noise["sessions"]
+  (c_host,) = [
+    s
+    for s in provenance(results / "noise" / "data")["sessions"]
+    if s["device"]["cpu_threads"] == 16
+  ]
+  rate, c_rate = noise["n_trials"] / noise["wall_s"], c_host["trials_run"] / c_host["wall_s"]
+  cut = 100 * (1 - on["wall_s"] / off["wall_s"])
+  bg_end = int(re.search(r"bg scalability rc 130 end (\d+) s", log)[1])
+  flight = int(re.search(r"scalability: (\d+) trials in flight saved", log)[1])
+  assert_quoted(
+    text,
+    [
+      f"**{noise['n_trials']:,} trials in {noise['wall_s']:.0f} s** ({n1['trials_run']:,} in "
+      f"{n1['wall_s']:.1f} s, interrupted with {n2['trials_run']:,} in flight, then those in "
+      f"{n2['wall_s']:.1f} s; compile {noise['compile_s']:.1f} s), {rate:.1f} trials a second",
+      f"The C engine ran {c_host['trials_run']:,} trials of the same file on a GPU host's 16 "
+      f"cores in {c_host['wall_s']:.0f} s ({c_rate:.2f} a second, twenty-fifth session), so the "
+      f"GPU engine ran this study {rate / c_rate:.1f}× as fast",
+      f"**with `MJX_SWARM_POOL_FLOOR=off`, {off['wall_s']:.1f} s** (compile "
+      f"{off['compile_s']:.1f} s); **as shipped, {on['wall_s']:.1f} s** (compile "
+      f'{on["compile_s"]:.1f} s, one shrink: "2000 -> 256 slots ({shrink[1]} in use, no trial '
+      f'waiting), rebuilt in {shrink[2]} s"), {cut:.0f} % less',
+      f"({near_off[0]:,} written {near_off[1]} s in with the floor off, {last_on[0]:,} at "
+      f"{last_on[1]} s as shipped); from there the last {2000 - last_on[0]} shipped trials took "
+      f"{end_on[1] - last_on[1]} s, the rebuild included, and the last {2000 - near_off[0]} off "
+      f"took {end_off[1] - near_off[1]} s",
+      f"{won[0]:,} and {won[1]:,} successes of 2,000 (Fisher's exact p = "
+      f"{fisher_exact([[won[0], 2000 - won[0]], [won[1], 2000 - won[1]]]).pvalue:.1f}), mean "
+      f"time of the successes {ok[0].mean():.1f} s off and {ok[1].mean():.1f} s as shipped "
+      f"(Mann–Whitney p = {mannwhitneyu(*ok).pvalue:.2f}); {same:,} of the 2,000 trials end "
+      "with the same outcome in both",
+      f"None had ended after {bg_end:,} s; call 3's SIGTERM checkpointed all {flight}",
+      f"it cut this pool's wall time by {off['wall_s'] - on['wall_s']:.0f} s of "
+      f"{off['wall_s']:.0f}",
+    ],
+  )
+  assert flight == 15  # chen2015's three 200-robot points at 5 trials each
+  main = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+  assert (
+    f"ran in {on['wall_s']:.1f} s as shipped against {off['wall_s']:.1f} s with the floor off, "
+    f"with {won[1]:,} and {won[0]:,} successes (BENCHMARKS.md, twenty-eighth session)" in main
+  )
