@@ -469,6 +469,10 @@ def test_interrupted_pool_keeps_its_recorded_trials_and_their_frames(tmp_path, m
     assert z["traj.t_s"].max() == pytest.approx(2.8)  # frames at 0, 0.4, ..., 2.8 s
     n_frames = len(z["traj.t_s"])
   assert n_frames == 4 * 8
+  # The session that finished no trial still records its time and what it left in flight.
+  first = json.loads((out / "parts" / "sweep.json").read_text())["sessions"][-1]
+  assert first["trials_run"] == 0 and first["trials_in_flight_saved"] == 4
+  assert first["wall_s"] > 0
 
   # Resumed, then interrupted again after the recorded trials have ended (40 steps each).
   with monkeypatch.context() as m:
@@ -482,6 +486,9 @@ def test_interrupted_pool_keeps_its_recorded_trials_and_their_frames(tmp_path, m
 
   res = sweep.run_sweep(s, out, chunk=3)
   assert res.reused == 4 and res.ran == len(fresh.trials) - 4
+  prov = json.loads((out / "provenance.json").read_text())
+  assert prov["sessions"][0]["wall_s"] == first["wall_s"]
+  assert prov["wall_s"] == pytest.approx(sum(x["wall_s"] for x in prov["sessions"]))
   got = _assert_same_results(res, fresh)
   assert got.groupby(["point_id", "trial"]).t_s.min().eq(0).all()
   assert len(got.groupby(["point_id", "trial"])) == n_rec

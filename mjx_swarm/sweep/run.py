@@ -349,6 +349,11 @@ def _run_sweep(
           np.savez(fh, **meta, **arrays)
         log(f"{sweep.name}: {len(jobs)} trials in flight saved to {path.name}")
       seq += 1
+      # The session's time goes on record although its trials finish in a later one: a pool
+      # that is interrupted before any trial ends has still run them this far.
+      saved = session.get("trials_in_flight_saved", 0) + len(jobs)
+      session.update(trials_in_flight_saved=saved, wall_s=time.perf_counter() - t0)
+      save_state()
 
   def one(c: Chunk, models: dict, prog=None):
     return run_chunk(
