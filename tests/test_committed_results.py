@@ -1688,18 +1688,18 @@ def _capped_optima(trials: pd.DataFrame, keys: list[str]) -> dict:
 
 @pytest.mark.skipif(not (SCALE / "data" / "trials.parquet").is_file(), reason="no scalability")
 def test_scalability_readme_recomputes_from_its_trials():
-  """analysis/results/scalability/: the trials per point and the points run (every count but
-  chen2015's 200), each row of its table (successes, mean time, and the robots that must push
-  at once), and the optima its reading quotes from `scalability_optimum.csv` (written by
-  `figures`)."""
+  """analysis/results/scalability/: the trials per point at all 30 points, each row of its
+  table (successes, mean time, and the robots that must push at once), the optima its reading
+  quotes from `scalability_optimum.csv` (written by `figures`), and each session's time (the
+  GPU host's, which its provenance records as 0 s, from that session's log)."""
   import json
+  import re
 
   from mjx_swarm import config
 
-  trials, text, flat = _study_folder(SCALE, 27)
+  trials, text, flat = _study_folder(SCALE, 30)
   counts = [10, 25, 50, 100, 200]
   assert sorted(trials.n_robots.unique()) == counts
-  assert 200 not in set(trials[trials.controller == "chen2015"].n_robots)
   s = config.Scenario()
   for c in ("seed", "chen2015"):
     for size, a in trials[trials.controller == c].groupby("object_size_m"):
@@ -1752,18 +1752,37 @@ def test_scalability_readme_recomputes_from_its_trials():
     f"for `seed` ({t8:.0f} s)" in flat
   )
   won = trials[trials.status == "success"].groupby(["controller", "object_size_m"]).size()
-  assert f"`chen2015` moves it in {won['chen2015', 0.8]} of its 20 trials" in flat
+  n_08 = int(((trials.controller == "chen2015") & (trials.object_size_m == 0.8)).sum())
+  assert f"`chen2015` moves it in {won['chen2015', 0.8]} of its {n_08} trials" in flat
+  crowd = trials[(trials.controller == "chen2015") & (trials.n_robots == 200)]
+  assert len(crowd) == 15 and (crowd.status == "timeout").all()
+  assert "`chen2015` at 200 robots moves no circle in its 15 trials" in flat
   assert ("seed", 1.6) not in won.index and ("chen2015", 1.6) not in won.index
   big = trials[(trials.controller == "seed") & (trials.n_robots == 200)]
   assert (big[big.object_size_m == 0.8].status == "success").all()
   prov = json.loads((SCALE / "data" / "provenance.json").read_text())
-  for sess in prov["sessions"]:
+  ran = [x for x in prov["sessions"] if x["trials_run"]]
+  assert [x["trials_run"] for x in ran] == [120, 15, 15]
+  for sess in ran:
     assert f"in {sess['wall_s']:.0f} s" in flat, sess["started"]
+  host, last = (x for x in prov["sessions"] if not x["trials_run"])
+  log = (ROOT / "analysis" / "results" / "benchmarks" / "s28" / "log.txt").read_text()
+  host_s = int(re.search(r"bg scalability rc 130 end (\d+) s", log)[1])
+  assert host["device"]["cpu_threads"] == 16 and host["wall_s"] == 0
+  assert f"after {host_s:,} s none of the 15 had ended" in flat
+  assert f"the {host_s:,} s are from its log" in flat
+  assert f"(0 trials run, {last['wall_s']:.1f} s)" in flat
   assert prov["wall_s"] == pytest.approx(sum(x["wall_s"] for x in prov["sessions"]))
+  assert (
+    f"The {len(trials)} trials ran in {prov['wall_s']:.0f} s of recorded wall time, and "
+    f"{host_s:,} s more on the GPU host" in flat
+  )
   main = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
   per = int(trials.groupby("point_id").size().iloc[0])
-  said = f"without `chen2015`'s 200-robot points ({len(trials)} trials, "
+  said = f"at all {trials.point_id.nunique()} points ({len(trials)} trials, "
   assert f"{per} of its 1,000 trials per point so far, {said}" in main
+  assert f"and {host_s:,} s more on a GPU host's idle CPU cores" in main
+  assert "`chen2015` moves no circle at 200 robots" in main
   capped = _capped_optima(trials, ["controller", "object_size_m"])
   assert capped["seed", 0.4][0] == capped["chen2015", 0.4][0] == 25
   assert "(over their successes; with timeouts counted, with 25 for both, where every" in main

@@ -2219,6 +2219,17 @@ def test_benchmarks_session28_figures_recompute_from_the_calls():
     ],
   )
   assert flight == 15  # chen2015's three 200-robot points at 5 trials each
+  scale = results / "scalability" / "data"
+  (dev,) = [
+    s
+    for s in provenance(scale)["sessions"]
+    if s["git_commit"].startswith("c685684") and s["trials_run"]
+  ]
+  crowd = pd.read_parquet(scale / "trials.parquet").query("controller == 'chen2015'")
+  crowd = crowd[crowd.n_robots == 200]
+  assert dev["trials_run"] == len(crowd) == flight and (crowd.status == "timeout").all()
+  assert dev["device"]["cpu_threads"] == 2
+  assert f"continued them to the end in {dev['wall_s']:,.0f} s: all 15 time out" in text
   main = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
   assert (
     f"ran in {on['wall_s']:.1f} s as shipped against {off['wall_s']:.1f} s with the floor off, "
