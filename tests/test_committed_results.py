@@ -1360,6 +1360,26 @@ def test_noise_on_warp_readme_recomputes_from_its_trials_and_the_c_engines():
   )
   sp = [won("seed", prox, lv) for lv in levels[prox]]
   assert f"`seed` keeps {min(sp)} to {max(sp)} of {n}." in flat
+  # where the trials fail: the object's centre within 10 cm of the far wall's stop
+  half = w.arena_width_m.iloc[0] / 2 - w.object_size_m.iloc[0] / 2  # 1.8 m for the circle
+  at_wall = w.final_x_m >= half - 0.1
+  lost = w.status != "success"
+  f_free = {k: w[off & lost & (w.controller == k)] for k in by}
+  gx = w.goal_distance_m.iloc[0] / 2
+  assert f"far wall stops it (x = {half:g} m), pushed past the goal at ({gx:g}, 0) m" in flat
+  k_free = int(at_wall[f_free["chen2015"].index].sum())
+  assert f"{k_free} of `chen2015`'s {len(f_free['chen2015'])} noise-free failures" in flat
+  chen_lost = w[lost & (w.controller == "chen2015")]
+  for name, words in ((occ, 'false "occluded" readings'), (prox, "proximity noise")):
+    g = chen_lost[chen_lost[name] > 0]
+    assert f"{int(at_wall[g.index].sum())} of its {len(g)} under {words}" in flat
+  g = chen_lost[chen_lost[rng] > 0]
+  assert f"{int(at_wall[g.index].sum())} of its {len(g)} under camera range noise" in flat
+  seed_lost = f_free["seed"]
+  gap = np.hypot(seed_lost.final_x_m - gx, seed_lost.final_y_m).median()
+  assert not at_wall[seed_lost.index].any()
+  assert f"None of `seed`'s {len(seed_lost)} noise-free failures ends there" in flat
+  assert f"a median {gap:.2f} m from the goal" in flat
   c_text = " ".join((d.parent / "noise" / "README.md").read_text(encoding="utf-8").split())
   assert f"({len(w):,} trials in {prov['wall_s']:.0f} s on one H200)" in c_text
   # the main README's paragraph
