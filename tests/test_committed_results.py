@@ -1801,7 +1801,7 @@ def test_scalability_readme_recomputes_from_its_trials():
   per = int(trials.groupby("point_id").size().iloc[0])
   said = f"at all {trials.point_id.nunique()} points ({len(trials)} trials, "
   assert f"{per} of its 1,000 trials per point so far, {said}" in main
-  assert f"and {host_s:,} s more on a GPU host's idle CPU cores" in main
+  assert f"plus {host_s:,} s on a GPU host's idle CPU cores that its provenance row" in main
   assert "`chen2015` moves no circle at 200 robots" in main
   capped = _capped_optima(trials, ["controller", "object_size_m"])
   assert capped["seed", 0.4][0] == capped["chen2015", 0.4][0] == 25
