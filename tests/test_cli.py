@@ -224,7 +224,8 @@ def test_sweep_summary_is_one_line_per_point_with_short_numbers():
 
 def test_a_sweep_that_ignores_sigint_says_how_to_stop_it(monkeypatch, capsys, tmp_path):
   """A script's job started with & ignores SIGINT (POSIX), and so Python and the sweep do: the
-  sweep says so, and names SIGTERM, before it runs anything."""
+  sweep says so, naming SIGTERM, right after its plan line, before it runs anything; a bad
+  input is still one line."""
   import os
   import signal
 
@@ -234,21 +235,31 @@ def test_a_sweep_that_ignores_sigint_says_how_to_stop_it(monkeypatch, capsys, tm
   class Ran(Exception):
     pass
 
-  def run_sweep(*_args, **_kw):
+  real = sweep_lib.run_sweep
+
+  def run_sweep(*args, log, **kw):
+    if kw["chunk"] is not None:  # a bad --chunk: the real checks, which fail before the plan
+      return real(*args, log=log, **kw)
+    log("sweep table1: the plan")
     raise Ran
 
   monkeypatch.setattr(sweep_lib, "run_sweep", run_sweep)
-  assert signal.getsignal(signal.SIGINT) is not signal.SIG_IGN
-  assert cli_sweep.sigint_note() is None
   old_int, old_term = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+  argv = ["--traceback", "sweep", "sweeps/table1.toml", "--out", str(tmp_path / "o")]
   try:
     for ignored in (False, True):
-      signal.signal(signal.SIGINT, signal.SIG_IGN if ignored else old_int)
+      signal.signal(signal.SIGINT, signal.SIG_IGN if ignored else signal.default_int_handler)
+      assert (cli_sweep.sigint_note() is None) is not ignored
       with pytest.raises(Ran):
-        cli.main(["--traceback", "sweep", "sweeps/table1.toml", "--out", str(tmp_path / "o")])
-      err = capsys.readouterr().err
-      assert ("ignores SIGINT" in err) is ignored, err
+        cli.main(argv)
+      err = capsys.readouterr().err.splitlines()
+      assert err[0] == "sweep table1: the plan"
+      assert len(err) == 1 + ignored and ("ignores SIGINT" in err[-1]) is ignored, err
+    note = err[-1]
+    assert cli.main([*argv[1:], "--chunk", "0"]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--chunk" in err[0], err
   finally:
     signal.signal(signal.SIGINT, old_int)
     signal.signal(signal.SIGTERM, old_term)
-  assert f"SIGTERM (kill {os.getpid()}) stops it" in err
+  assert f"SIGTERM (kill {os.getpid()}) stops it" in note

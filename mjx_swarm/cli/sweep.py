@@ -165,9 +165,15 @@ def cmd_sweep(args) -> int:
   factory = (
     None if args.quiet else (lambda total: tqdm_progress(total, sweep.name, in_flight=False))
   )
-  log = lambda m: print(m, file=sys.stderr)
-  if note := sigint_note():
-    log(note)
+  pending = sigint_note()
+
+  def log(m: str) -> None:
+    nonlocal pending
+    print(m, file=sys.stderr)
+    if pending:  # after the sweep's first line (its plan), so a bad input stays one line
+      print(pending, file=sys.stderr)
+      pending = None
+
   # A scheduler's SIGTERM (SLURM, timeout, kill) stops the sweep as Ctrl-C does: the pools
   # write what has finished before the process ends.
   signal.signal(signal.SIGTERM, _interrupt)
