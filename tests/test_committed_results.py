@@ -1301,13 +1301,7 @@ def test_noise_on_warp_readme_recomputes_from_its_trials_and_the_c_engines():
   def pv(a, m, b, k=n):
     return fisher_exact([[a, m - a], [b, k - b]]).pvalue
 
-  occ, vis, miss, rng, prox = (
-    "noise_los_false_occluded",
-    "noise_los_false_visible",
-    "noise_camera_miss",
-    "noise_camera_range_m",
-    "noise_proximity_m",
-  )
+  occ, vis, miss, rng, prox = NOISE_SOURCES
   free = {k: won(k, occ, 0.0) for k in by}
   s = [won("seed", occ, lv) for lv in levels[occ]]
   assert s[2] == s[3] == 0

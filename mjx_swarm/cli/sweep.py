@@ -147,7 +147,7 @@ def sigint_note() -> str | None:
   if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
     return None
   return (
-    f"note: this process ignores SIGINT (a script's job started with &), so Ctrl-C, kill -INT "
+    "note: this process ignores SIGINT (a script's job started with &), so Ctrl-C, kill -INT "
     f"and timeout -s INT do not stop it; SIGTERM (kill {os.getpid()}) stops it with its "
     "finished trials and trials in flight saved"
   )
